@@ -281,5 +281,38 @@ class Robot:
         """C(q, qd) qd + g(q) [N m]."""
         return pin.nonLinearEffects(self.model, self.data, self.check_q(q), self.check_q(qd, "qd")).copy()
 
+    # ------------------------------------------------------------------ delegations
+    # The algorithms live in their own modules; these keep the Robotics-Toolbox
+    # style `robot.method(...)` interface of the issues.
+    def ikine_all(self, X, **kw):
+        """Every closed-form IK solution inside the joint ranges: see `compliant.robots.ik`."""
+        from .ik import ikine_all  # noqa: PLC0415
+
+        return ikine_all(self, X, **kw)
+
+    def ikine(self, X, q_near=None, **kw):
+        """The IK solution nearest `q_near`: see `compliant.robots.ik`."""
+        from .ik import ikine  # noqa: PLC0415
+
+        return ikine(self, X, q_near=q_near, **kw)
+
+    def rne(self, q, qd, qdd, f_e=None, gravity=True, friction=True, balancer=True):
+        """Newton-Euler inverse dynamics of eq. 2.67 plus friction and balancer: `compliant.dynamics`."""
+        from ..dynamics import rne  # noqa: PLC0415
+
+        return rne(self, q, qd, qdd, f_e=f_e, gravity=gravity, friction=friction, balancer=balancer)
+
+    def accel(self, q, qd, tau, f_e=None):
+        """Forward dynamics, eq. 2.73: `compliant.dynamics`."""
+        from ..dynamics import accel  # noqa: PLC0415
+
+        return accel(self, q, qd, tau, f_e=f_e)
+
+    def task_inertia(self, q, frame: str = "tip"):
+        """Lambda of eq. 2.46: `compliant.dynamics`."""
+        from ..dynamics import task_inertia  # noqa: PLC0415
+
+        return task_inertia(self, q, frame=frame)
+
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n={self.n}, tool={self.tool.name if self.tool else None!r})"
