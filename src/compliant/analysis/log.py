@@ -1,0 +1,373 @@
+"""Incremental columnar run log: one small Parquet part file per flushed batch.
+
+Format choice: **Parquet** (through pyarrow, already a dependency) rather than
+HDF5. pandas (`pd.read_parquet(log_dir)`), polars
+(`pl.read_parquet(f"{log_dir}/*.parquet")`), pyarrow (`pq.read_table(log_dir)`)
+and MATLAB (`parquetread` since R2019a; `readall(parquetDatastore(log_dir))`
+for the whole directory) all open it without an extra dependency; HDF5 would
+add h5py, and an HDF5 file left open by a crashed writer can be corrupt.
+
+Crash safety. A Parquet file is readable only once its footer is written, so
+a single `ParquetWriter` file is lost if the process dies before `close()`.
+Instead each `flush()` writes its rows as a complete file
+`part-00000.parquet`, `part-00001.parquet`, ... in the log directory: it is
+first written as the hidden `.part-NNNNN.parquet.tmp` and then renamed
+(atomic on POSIX), so a crash at any moment leaves only complete parts
+(readers skip names starting with `.` or `_`). A crash or a safety stop
+therefore loses at most the rows appended since the last flush
+(`flush_every` rows, 1 s at 250 Hz by default); `with LogWriter(...)` flushes
+on any exit, including an exception. Parts are not fsync'ed: this protects
+against a dying process, not against power loss (pass `fsync=True` for that).
+
+Columns. A log has column *groups*: a scalar (`t`, `phase`) or a vector
+(`q`, `f_e`). In the file each vector is split into flat columns named
+`<group>_<component>`; components are `1..k` for joint vectors (`q_1..q_6`,
+the thesis's joint numbering), `x, y, z` for positions, `phi, theta, psi` for
+XYZ Euler angles (R = Rx(phi) Ry(theta) Rz(psi), thesis eq. 2.6), and
+`x, y, z, mx, my, mz` for wrenches (linear part first). Group names are
+identifiers (letters, digits, `_`), so they are valid MATLAB variable names.
+The group layout, units and descriptions are stored as JSON in every part's
+schema metadata (key `compliant.columns`) and in `_schema.json`, written when
+the log is opened (so an empty log still has its schema); `read_log` uses
+them to rebuild `(N, k)` arrays. NaN is allowed in any float column (for
+example `f_true` on real hardware, where it is not measured).
+
+The default schema of the thesis experiments is `EXPERIMENT_COLUMNS` (one
+row per 4 ms control cycle); `PHASE_*` give the `phase` codes. `f_ref` is the
+*task* force reference (30 N along y in the thesis), the one the thesis plots
+and measures the force error against, also for Z3 whose controller uses
+`f_d = 0` internally. `e_pos` is the signed radius error of the tip on the
+circle in the xz-plane (`|p_xz - c_xz| - r`), `e_f = f_e_y - f_ref_y`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ..errors import ConfigError, ShapeError
+
+__all__ = [
+    "Column", "EXPERIMENT_COLUMNS", "LogWriter", "read_log", "read_schema",
+    "flat_names", "PHASE_BIAS", "PHASE_APPROACH", "PHASE_SWITCH", "PHASE_CIRCLE",
+    "PHASE_DONE", "PHASE_NAMES", "LOG_DIRNAME",
+]
+
+LOG_DIRNAME = "log"             # a run directory keeps its log in <run_dir>/log/
+_META_KEY = b"compliant.columns"
+_SCHEMA_FILE = "_schema.json"
+_PART_RE = re.compile(r"^part-(\d{5,})\.parquet$")
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_DTYPES = ("float64", "float32", "int8", "int16", "int32", "int64", "bool")
+
+PHASE_BIAS = 0        # F/T bias and tool identification
+PHASE_APPROACH = 1    # free motion toward the plate
+PHASE_SWITCH = 2      # contact detected: trajectory and controller switch
+PHASE_CIRCLE = 3      # the circle at constant force
+PHASE_DONE = 4        # finished or safe stop
+PHASE_NAMES = {PHASE_BIAS: "bias/identification", PHASE_APPROACH: "approach",
+               PHASE_SWITCH: "contact switch", PHASE_CIRCLE: "circle",
+               PHASE_DONE: "done/safe"}
+
+JOINTS = tuple(str(i) for i in range(1, 7))
+XYZ = ("x", "y", "z")
+EULER = ("phi", "theta", "psi")
+WRENCH = ("x", "y", "z", "mx", "my", "mz")
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column group: `components == ()` for a scalar, else one suffix per component."""
+
+    name: str
+    components: tuple[str, ...] = ()
+    dtype: str = "float64"
+    unit: str = ""
+    doc: str = ""
+
+    @property
+    def width(self) -> int:
+        return max(1, len(self.components))
+
+    @property
+    def flat(self) -> tuple[str, ...]:
+        if not self.components:
+            return (self.name,)
+        return tuple(f"{self.name}_{c}" for c in self.components)
+
+
+EXPERIMENT_COLUMNS: tuple[Column, ...] = (
+    Column("t", (), "float64", "s", "time since the start of the run"),
+    Column("phase", (), "int8", "", "task phase: " + ", ".join(f"{k} = {v}" for k, v in PHASE_NAMES.items())),
+    Column("q", JOINTS, "float64", "rad", "robot 1 joint angles (encoders)"),
+    Column("qd_hat", JOINTS, "float64", "rad/s", "robot 1 estimated joint velocities"),
+    Column("tau", JOINTS, "float64", "N m", "robot 1 commanded joint torques"),
+    Column("p_ref", XYZ, "float64", "m", "tip position reference in W"),
+    Column("p", XYZ, "float64", "m", "tip position in W"),
+    Column("euler_ref", EULER, "float64", "rad", "tip orientation reference, XYZ Euler angles in W"),
+    Column("euler", EULER, "float64", "rad", "tip orientation, XYZ Euler angles in W"),
+    Column("f_e", WRENCH, "float64", "N, N m", "measured compensated wrench exerted by the tip, at the tip, in W"),
+    Column("f_true", WRENCH, "float64", "N, N m", "true contact wrench exerted by the tip (simulation), at the tip, in W"),
+    Column("f_ref", WRENCH, "float64", "N, N m", "task force reference, at the tip, in W"),
+    Column("e_pos", (), "float64", "m", "signed radius error of the tip on the circle (xz-plane)"),
+    Column("e_f", (), "float64", "N", "force error f_e_y - f_ref_y"),
+    Column("q2", JOINTS, "float64", "rad", "robot 2 joint angles"),
+    Column("plate_p", XYZ, "float64", "m", "plate origin in W"),
+    Column("plate_euler", EULER, "float64", "rad", "plate orientation, XYZ Euler angles in W"),
+    Column("safety", (), "int8", "", "safety supervisor state: 0 = normal, non-zero = tripped (code of compliant.control)"),
+)
+
+
+def _as_column(name: str, spec) -> Column:
+    """Normalise one `columns` entry: int width, dtype string, component tuple or Column."""
+    if isinstance(spec, Column):
+        col = spec if spec.name == name else Column(name, spec.components, spec.dtype, spec.unit, spec.doc)
+    elif isinstance(spec, bool) or spec is None:
+        raise ConfigError(f"column {name!r}: spec {spec!r} is not valid; use a width (int >= 1), "
+                          f"a dtype {_DTYPES}, a tuple of component names or a Column")
+    elif isinstance(spec, (int, np.integer)):
+        if spec < 1:
+            raise ConfigError(f"column {name!r}: width must be >= 1, got {spec}")
+        col = Column(name, () if spec == 1 else tuple(str(i) for i in range(1, int(spec) + 1)))
+    elif isinstance(spec, str):
+        col = Column(name, (), spec)
+    elif isinstance(spec, (tuple, list)):
+        col = Column(name, tuple(str(c) for c in spec))
+    else:
+        raise ConfigError(f"column {name!r}: spec {spec!r} is not valid; use a width (int >= 1), "
+                          f"a dtype {_DTYPES}, a tuple of component names or a Column")
+    if not _NAME_RE.match(col.name):
+        raise ConfigError(f"column name {col.name!r} is not valid: use letters, digits and '_', "
+                          "starting with a letter (a MATLAB-compatible identifier)")
+    if col.dtype not in _DTYPES:
+        raise ConfigError(f"column {name!r}: dtype {col.dtype!r} is not valid; valid: {_DTYPES}")
+    for c in col.components:
+        if not re.match(r"^[A-Za-z0-9_]+$", c):
+            raise ConfigError(f"column {name!r}: component {c!r} must use letters, digits and '_'")
+    return col
+
+
+def _normalise(columns) -> tuple[Column, ...]:
+    if isinstance(columns, dict):
+        cols = tuple(_as_column(k, v) for k, v in columns.items())
+    else:
+        cols = tuple(_as_column(c.name, c) if isinstance(c, Column) else None for c in columns)
+        if any(c is None for c in cols):
+            raise ConfigError("columns must be a dict name -> spec or a sequence of Column")
+    if not cols:
+        raise ConfigError("a log needs at least one column")
+    flat = [f for c in cols for f in c.flat]
+    dup = sorted({f for f in flat if flat.count(f) > 1})
+    if dup or len({c.name for c in cols}) != len(cols):
+        raise ConfigError(f"column names collide after splitting vectors: {dup or [c.name for c in cols]}")
+    return cols
+
+
+def _schema_json(cols) -> str:
+    return json.dumps([{"name": c.name, "components": list(c.components), "dtype": c.dtype,
+                        "unit": c.unit, "doc": c.doc} for c in cols])
+
+
+def _cols_from_json(text) -> tuple[Column, ...]:
+    return tuple(Column(d["name"], tuple(d["components"]), d["dtype"], d.get("unit", ""), d.get("doc", ""))
+                 for d in json.loads(text))
+
+
+def flat_names(columns=EXPERIMENT_COLUMNS) -> list[str]:
+    """Flat column names in file order (`t, phase, q_1, ..., q_6, ...`)."""
+    return [f for c in _normalise(columns) for f in c.flat]
+
+
+class LogWriter:
+    """Append one row per control cycle; every `flush_every` rows a part file is written.
+
+    `path` is the log directory (created; for a run, `<run_dir>/log`).
+    `columns` maps a group name to a width (float64 vector named `name_1..`),
+    a dtype string (scalar), a tuple of component names, or a `Column`; a
+    sequence of `Column` (such as `EXPERIMENT_COLUMNS`, the default) works too.
+    A directory that already holds parts is refused unless `overwrite=True`.
+    """
+
+    def __init__(self, path, columns=EXPERIMENT_COLUMNS, flush_every: int = 250,
+                 overwrite: bool = False, fsync: bool = False, compression: str = "snappy"):
+        if isinstance(flush_every, bool) or not isinstance(flush_every, (int, np.integer)) or flush_every < 1:
+            raise ConfigError(f"flush_every must be an int >= 1 (rows), got {flush_every!r}")
+        self.columns = _normalise(columns)
+        self.path = Path(path)
+        self.flush_every = int(flush_every)
+        self._fsync = bool(fsync)
+        self._compression = compression
+        self.path.mkdir(parents=True, exist_ok=True)
+        old = _parts(self.path)
+        if old and not overwrite:
+            raise ConfigError(f"log directory {self.path} already holds {len(old)} part files; "
+                              "choose a new directory or pass overwrite=True")
+        for p in old:
+            p.unlink()
+        self._stats = [f for c in self.columns if c.name in ("t", "phase") for f in c.flat] or False
+        self._meta_json = _schema_json(self.columns)
+        (self.path / _SCHEMA_FILE).write_text(self._meta_json)
+        fields = []
+        for c in self.columns:
+            fields += [pa.field(f, pa.from_numpy_dtype(np.dtype(c.dtype))) for f in c.flat]
+        self._schema = pa.schema(fields, metadata={_META_KEY: self._meta_json.encode()})
+        self._bufs = {c.name: np.zeros((self.flush_every, c.width), dtype=c.dtype) for c in self.columns}
+        self._vec = {c.name: (c.width if c.components else 0) for c in self.columns}
+        self._slots = [(c.name, self._vec[c.name], self._bufs[c.name]) for c in self.columns]
+        self._n = 0
+        self._part = 0
+        self.rows_written = 0
+        self.closed = False
+
+    def append(self, row: dict) -> None:
+        """Buffer one row: `row[name]` is a scalar or a length-k vector for every group."""
+        if self.closed:
+            raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
+        i = self._n
+        if len(row) != len(self._vec):
+            self._key_error(row)
+        try:
+            for name, k, buf in self._slots:
+                v = row[name]
+                if k and len(v) != k:
+                    raise ShapeError(f"log column {name!r} must have {k} values, got {len(v)}")
+                buf[i] = v
+        except KeyError:
+            self._key_error(row)
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ShapeError):
+                raise
+            raise ShapeError(f"log column {name!r} must be {'a length-%d vector' % k if k else 'a scalar'}, "
+                             f"got {v!r}") from None
+        self._n = i + 1
+        if self._n == self.flush_every:
+            self.flush()
+
+    def _key_error(self, row):
+        missing = [n for n in self._vec if n not in row]
+        extra = [n for n in row if n not in self._vec]
+        raise ConfigError(f"log row does not match the schema: missing {missing}, unknown {extra}; "
+                          f"columns are {list(self._vec)}")
+
+    def flush(self) -> Path | None:
+        """Write the buffered rows as the next part file; return its path (None if nothing was buffered)."""
+        n = self._n
+        if n == 0:
+            return None
+        arrays = []
+        for c in self.columns:
+            b = self._bufs[c.name]
+            arrays += [pa.array(b[:n, j]) for j in range(c.width)]
+        table = pa.Table.from_arrays(arrays, schema=self._schema)
+        final = self.path / f"part-{self._part:05d}.parquet"
+        tmp = self.path / f".{final.name}.tmp"
+        # no dictionary encoding (useless for float signals) and statistics only
+        # on t and phase: halves the cost of a part (about 1 ms for 85 columns)
+        pq.write_table(table, tmp, compression=self._compression, use_dictionary=False,
+                       write_statistics=self._stats)
+        if self._fsync:
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
+        os.replace(tmp, final)
+        self._part += 1
+        self.rows_written += n
+        self._n = 0
+        return final
+
+    def close(self) -> None:
+        """Flush what is buffered; later appends are refused. Safe to call twice."""
+        if not self.closed:
+            self.flush()
+            self.closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def _parts(path: Path) -> list[Path]:
+    found = [(int(m.group(1)), p) for p in path.iterdir() if (m := _PART_RE.match(p.name))]
+    return [p for _, p in sorted(found)]
+
+
+def _resolve(path) -> Path:
+    p = Path(path)
+    if p.is_dir() and not _parts(p) and not (p / _SCHEMA_FILE).exists() and (p / LOG_DIRNAME).is_dir():
+        p = p / LOG_DIRNAME   # a run directory
+    if not p.exists():
+        raise ConfigError(f"no log at {p}: give a log directory (with part-*.parquet), a run directory "
+                          "or a .parquet file")
+    return p
+
+
+def read_schema(path) -> tuple[Column, ...]:
+    """Column groups of a log (directory, run directory or single Parquet file)."""
+    p = _resolve(path)
+    if p.is_dir():
+        if (p / _SCHEMA_FILE).exists():
+            return _cols_from_json((p / _SCHEMA_FILE).read_text())
+        parts = _parts(p)
+        if not parts:
+            raise ConfigError(f"log directory {p} holds neither {_SCHEMA_FILE} nor part-*.parquet files")
+        p = parts[0]
+    return _schema_from_file(p)
+
+
+def _schema_from_file(file: Path) -> tuple[Column, ...]:
+    schema = pq.read_schema(file)
+    meta = schema.metadata or {}
+    if _META_KEY in meta:
+        return _cols_from_json(meta[_META_KEY].decode())
+    # a foreign Parquet file: every column is a scalar group
+    cols = []
+    for f in schema:
+        try:
+            dt = np.dtype(f.type.to_pandas_dtype()).name
+        except (NotImplementedError, TypeError):
+            dt = "object"
+        if dt not in _DTYPES or not _NAME_RE.match(f.name):
+            raise ConfigError(f"Parquet file {file}: column {f.name!r} of type {f.type} is not a log column "
+                              f"(valid dtypes: {_DTYPES})")
+        cols.append(Column(f.name, (), dt))
+    return tuple(cols)
+
+
+def read_log(path, flat: bool = False) -> dict[str, np.ndarray]:
+    """Read a whole log into NumPy arrays (pyarrow only; pandas is not needed).
+
+    `path`: a log directory, a run directory holding `log/`, or one `.parquet`
+    file. Returns group name -> `(N,)` array for scalars and `(N, k)` for
+    vectors, in schema order; with `flat=True`, flat column name -> `(N,)`.
+    An empty log (opened, nothing flushed) gives arrays with `N = 0`.
+    """
+    p = _resolve(path)
+    cols = read_schema(p)
+    files = _parts(p) if p.is_dir() else [p]
+    pieces: dict[str, list[np.ndarray]] = {f: [] for c in cols for f in c.flat}
+    for file in files:
+        table = pq.read_table(file)
+        if set(table.column_names) != set(pieces):
+            raise ConfigError(f"log part {file} has columns {table.column_names}, "
+                              f"the log schema has {list(pieces)}")
+        for f in pieces:
+            pieces[f].append(table.column(f).to_numpy())
+    out: dict[str, np.ndarray] = {}
+    for c in cols:
+        arrs = [np.concatenate(pieces[f]) if pieces[f] else np.zeros(0, dtype=c.dtype) for f in c.flat]
+        if flat:
+            out.update(zip(c.flat, arrs))
+        elif c.components:
+            out[c.name] = np.stack(arrs, axis=1)
+        else:
+            out[c.name] = arrs[0]
+    return out
