@@ -1,0 +1,1 @@
+"""The thesis experiments: configuration schema, built-in experiments, phase state machine, runner."""

@@ -1,0 +1,113 @@
+"""The experiment configuration schema: every key, its unit, default and valid range.
+
+Defaults are the thesis's task 2 with the parallel scheme (Z1); the built-in
+experiment files in `experiments/` override what differs. Estimates that the
+thesis does not give are marked [est] in the descriptions.
+"""
+
+from __future__ import annotations
+
+from ..config import Field as F
+from ..config import Schema
+
+# Thesis Table 4.1 (hybrid) and Table 4.2 (parallel = Z1 of Table 4.3), axes x y z alpha beta gamma.
+HYBRID_KP = (5500.0, 3000.0, 5750.0, 4700.0, 4500.0, 5000.0)
+HYBRID_KD = (24.0, 20.0, 26.0, 16.0, 16.0, 17.5)
+HYBRID_KFP = (14.0,) * 6
+HYBRID_KFD = (6.2,) * 6
+HYBRID_KFI = (20.2,) * 6
+PARALLEL_LAMBDA = (1.0, 7.0, 1.0, 1.0, 1.0, 1.0)
+PARALLEL_K = (5500.0, 1000.0, 5750.0, 4700.0, 4500.0, 5000.0)
+PARALLEL_B = (24.0, 20.0, 26.0, 16.0, 16.0, 17.5)
+PARALLEL_KFP = (0.2, 9.0, 0.2, 0.2, 0.2, 0.2)
+PARALLEL_KFD = (0.0, 4.0, 0.0, 0.0, 0.0, 0.0)
+PARALLEL_KFI = (0.0, 13.0, 0.0, 0.0, 0.0, 0.0)
+
+POS = dict(lo=0.0, hi=1e6)
+
+SCHEMA = Schema(
+    [
+        # ---------------------------------------------------------------- experiment
+        F("experiment.name", "str", "custom", "name of the run (used in the output folder)"),
+        F("experiment.description", "str", "", "one line shown by `compliant experiments`"),
+        F("experiment.task", "str", "task2", "task1: fixed plate; task2: plate moved by robot 2 (thesis 4.3)", choices=("task1", "task2")),
+        F("experiment.scheme", "str", "parallel", "compliance control scheme of robot 1 (thesis 3.2.3)", choices=("hybrid", "parallel")),
+        # ---------------------------------------------------------------- rates
+        F("control.period_s", "float", 0.004, "control period of both robots (thesis: 250 Hz)", "s", 0.001, 0.01),
+        F("control.physics_dt_s", "float", 0.001, "physics step of the simulated cell; the control period must be a whole multiple", "s", 0.0002, 0.002),
+        F("control.orientation", "str", "euler_xyz", "orientation error: XYZ Euler angles as the thesis (switching set near its singularity) or rotation vector", choices=("euler_xyz", "rotvec")),
+        # ---------------------------------------------------------------- task phases (thesis 4.2)
+        F("task.force_n", "float", 30.0, "desired contact force along the approach axis in phase 3", "N", 1.0, 80.0),
+        F("task.contact_threshold_n", "float", 5.0, "phase 2: force along the approach that flags contact [est: open choice]", "N", 0.5, 20.0),
+        F("task.approach_speed_mps", "float", 0.01, "phase 1: constant approach speed [est: open choice]", "m/s", 0.001, 0.05),
+        F("task.start_distance_m", "float", 0.02, "phase 1: distance from the plate at the start of the approach [est: open choice]", "m", 0.005, 0.2),
+        F("task.force_ramp_s", "float", 1.0, "phase 3: the force reference rises from the contact force to force_n (quintic) while the tip holds; the circle starts after it", "s", 0.1, 10.0),
+        F("task.settle_s", "float", 2.0, "metrics skip this long after the circle starts", "s", 0.0, 20.0),
+        F("task.max_time_s", "float", 120.0, "abort (safe stop) when the task has not completed by then", "s", 10.0, 600.0),
+        F("task.force_reference", "bool", True, "false: f_d = 0 in the control law (basic impedance, Z3); the force error is still measured against force_n", ),
+        F("task.impedance_preload", "bool", False, "shift the position reference along the approach by force_n / K into the plate, so that pure impedance nominally presses with force_n (Z3)"),
+        # ---------------------------------------------------------------- circle (thesis 4.2, phase 3)
+        F("circle.radius_m", "float", 0.05, "circle radius in the xz-plane of the compliance frame", "m", 0.005, 0.1),
+        F("circle.peak_speed_mps", "float", 0.02, "peak tangential speed; the angle follows a quintic, so the circle lasts 1.875 * 2 pi r / v", "m/s", 0.002, 0.1),
+        F("circle.start_angle_deg", "float", 0.0, "angle of the contact point on the circle (0: the centre is radius_m along -x from it) [est: open choice]", "deg", -180.0, 180.0),
+        # ---------------------------------------------------------------- plate and robot 2 (thesis 4.1, 4.3)
+        F("plate.incline_deg", "float", 0.0, "plate inclination about the world x axis (task 1: ~8.5 deg gives the thesis's 15 mm travel along y)", "deg", -15.0, 15.0),
+        F("robot2.amplitude_deg", "float", 3.5, "task 2: amplitude of the plate's rotation about the world x axis", "deg", 0.0, 6.0),
+        F("robot2.period_s", "float", 12.0, "task 2: period of robot 2's sinusoidal motion", "s", 4.0, 60.0),
+        F("robot2.periods", "float", 2.0, "task 2: number of periods", "", 0.0, 5.0),
+        F("robot2.pivot_distance_m", "float", 0.49, "task 2: distance from the rotation pivot to the work point along -z (0.49 m gives ~60 mm travel along y for 3.5 deg) [est: open choice]", "m", 0.0, 1.0),
+        F("robot2.kp", "vec6", (2500.0, 2500.0, 2500.0, 900.0, 900.0, 900.0), "robot 2 joint computed-torque stiffness (acceleration units)", "1/s^2", 0.0, 1e5),
+        F("robot2.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 2 joint computed-torque damping", "1/s", 0.0, 1e4),
+        # ---------------------------------------------------------------- gains
+        F("gains.hybrid.kp", "vec6", HYBRID_KP, "hybrid K_P (Table 4.1), computed-torque acceleration gains", "1/s^2", **POS),
+        F("gains.hybrid.kd", "vec6", HYBRID_KD, "hybrid K_D (Table 4.1)", "1/s", **POS),
+        F("gains.hybrid.kfp", "vec6", HYBRID_KFP, "hybrid K_fP (Table 4.1)", "", **POS),
+        F("gains.hybrid.kfd", "vec6", HYBRID_KFD, "hybrid K_fD (Table 4.1), velocity damping on force axes", "N s/m", **POS),
+        F("gains.hybrid.kfi", "vec6", HYBRID_KFI, "hybrid K_fI (Table 4.1)", "1/s", **POS),
+        F("gains.hybrid.selection", "vec6", (1.0, 0.0, 1.0, 1.0, 1.0, 1.0), "diagonal of S in the compliance frame: 1 motion, 0 force", "", 0.0, 1.0),
+        F("gains.parallel.lam", "vec6", PARALLEL_LAMBDA, "parallel/impedance Lambda (Table 4.2)", "kg", 1e-6, 1e6),
+        F("gains.parallel.k", "vec6", PARALLEL_K, "parallel/impedance K (Table 4.2)", "N/m", **POS),
+        F("gains.parallel.b", "vec6", PARALLEL_B, "parallel/impedance B (Table 4.2)", "N s/m", **POS),
+        F("gains.parallel.kfp", "vec6", PARALLEL_KFP, "parallel K_fP (Table 4.2)", "", **POS),
+        F("gains.parallel.kfd", "vec6", PARALLEL_KFD, "parallel K_fD (Table 4.2; damping opposes velocity, corrected eq. 3.14)", "N s/m", **POS),
+        F("gains.parallel.kfi", "vec6", PARALLEL_KFI, "parallel K_fI (Table 4.2)", "1/s", **POS),
+        F("gains.joint.kp", "vec6", (2500.0, 2500.0, 2500.0, 900.0, 900.0, 900.0), "robot 1 joint computed-torque stiffness for the identification moves", "1/s^2", 0.0, 1e5),
+        F("gains.joint.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 1 joint computed-torque damping for the identification moves", "1/s", 0.0, 1e4),
+        # ---------------------------------------------------------------- estimation (thesis 3.2)
+        F("estimation.velocity", "str", "kalman", "joint velocity estimate from the encoders", choices=("kalman", "lowpass", "difference")),
+        F("estimation.velocity_accel_std", "float", 20.0, "Kalman process noise: std of the unmodelled joint acceleration [est: tuning]", "rad/s^2", 1e-3, 1e4),
+        F("estimation.velocity_cutoff_hz", "float", 40.0, "low-pass cut-off when velocity = lowpass", "Hz", 1.0, 120.0),
+        F("estimation.wrench", "str", "kalman", "wrench filter on the compensated F/T reading", choices=("kalman", "lowpass", "none")),
+        F("estimation.wrench_rate_std", "float", 2000.0, "Kalman process noise: std of the wrench rate [est: tuning]", "N/s", 1e-3, 1e6),
+        F("estimation.wrench_cutoff_hz", "float", 30.0, "low-pass cut-off when wrench = lowpass", "Hz", 1.0, 120.0),
+        # ---------------------------------------------------------------- compensation h_hat
+        F("compensation.gravity", "bool", True, "h_hat includes g(q)"),
+        F("compensation.coriolis", "bool", True, "h_hat includes C(q, qd) qd"),
+        F("compensation.friction", "bool", True, "h_hat includes the (smooth) friction model"),
+        F("compensation.balancer", "bool", True, "h_hat includes the joint-2 balancer model"),
+        F("compensation.contact", "bool", True, "h_hat includes J^T f_e (eq. 2.49)"),
+        # ---------------------------------------------------------------- F/T sensor (Appendix B) and identification (Appendix D)
+        F("sensor.noise_counts", "float", 1.0, "Gaussian noise std in resolution steps (counts)", "counts", 0.0, 50.0),
+        F("sensor.bias", "vec6", (3.0, -2.0, 5.0, 0.1, -0.15, 0.05), "transducer bias in S [est]", "N, N m", -100.0, 100.0),
+        F("sensor.latency_samples", "int", 0, "whole control samples of F/T latency", "samples", 0, 20),
+        F("sensor.wago", "bool", False, "read through the WAGO 12-bit +-10 V path (thesis 1.3.1.3)"),
+        F("identification.enabled", "bool", True, "start with F/T bias and tool identification at three orientations (Appendix D)"),
+        F("identification.method", "str", "three", "three: the thesis's three-orientation method; lstsq: least squares over the same poses", choices=("three", "lstsq")),
+        F("identification.move_s", "float", 2.0, "duration of each move between identification poses", "s", 0.5, 10.0),
+        F("identification.average_s", "float", 1.0, "averaging time at each pose", "s", 0.1, 10.0),
+        # ---------------------------------------------------------------- plant (the simulated cell)
+        F("plant.perturb", "bool", True, "the plant's inertials and friction differ from the controller's model, as a real robot's do"),
+        F("plant.mass_scale_std", "float", 0.05, "relative std of the link-mass perturbation [est]", "", 0.0, 0.5),
+        F("plant.com_shift_m", "float", 0.005, "std of the centre-of-mass shifts [est]", "m", 0.0, 0.05),
+        F("plant.friction_scale", "float", 1.0, "plant friction relative to the controller's model", "", 0.0, 5.0),
+        # ---------------------------------------------------------------- safety
+        F("safety.wrench_limit_n", "float", 150.0, "trip when |f| exceeds this", "N", 10.0, 2000.0),
+        F("safety.force_rate_limit_nps", "float", 20000.0, "trip when the force rate exceeds this", "N/s", 10.0, 1e7),
+        F("safety.contact_loss_n", "float", 1.0, "force below which contact counts as lost in phase 3", "N", 0.0, 20.0),
+        F("safety.contact_loss_s", "float", 0.5, "trip after contact has been lost this long in phase 3", "s", 0.004, 10.0),
+        F("safety.stale_s", "float", 0.02, "trip when measurements stop advancing this long", "s", 0.001, 1.0),
+        F("safety.speed_margin", "float", 1.0, "fraction of the maximum joint speeds that trips", "", 0.05, 1.0),
+        # ---------------------------------------------------------------- log
+        F("log.flush_rows", "int", 250, "rows per log part written to disk (a crash loses at most this many)", "rows", 1, 100000),
+    ]
+)
