@@ -1,0 +1,173 @@
+"""Figures like the thesis's Figs 4.3-4.15, drawn from logs and metrics only.
+
+Matplotlib is used through `matplotlib.figure.Figure` and the Agg canvas: no
+pyplot, no GUI, no global backend switch (safe in tests and headless runs).
+Every function takes one log or a mapping label -> log (overlays, e.g. hybrid
+vs parallel, or Z1/Z2/Z3), an output path, and returns the path of the PNG.
+Time axes start at the beginning of phase 3 (the circle), so runs overlay;
+`settle_s` draws the start of the evaluation window as a dotted line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..errors import ConfigError
+from .log import PHASE_CIRCLE
+from .metrics import EULER_NAMES, wrap_angle
+
+__all__ = ["plot_position_error", "plot_force", "plot_normal_travel", "plot_orientation_error",
+           "plot_error_bars", "plot_run"]
+
+_EULER_TEX = {"phi": r"$\varphi$", "theta": r"$\vartheta$", "psi": r"$\psi$"}
+
+
+def _runs(logs) -> dict:
+    if isinstance(logs, Mapping) and "t" in logs:
+        return {"run": logs}
+    if not isinstance(logs, Mapping) or not logs:
+        raise ConfigError("logs must be one log (dict with 't') or a non-empty mapping label -> log")
+    return dict(logs)
+
+
+def _circle(log):
+    """(time since phase 3 began [s], phase-3 mask); ConfigError if there is no phase 3."""
+    t = np.asarray(log["t"], dtype=float)
+    m = np.asarray(log["phase"]) == PHASE_CIRCLE
+    if not m.any():
+        raise ConfigError("log has no phase-3 (circle) samples to plot")
+    return t[m] - t[m][0], m
+
+
+def _new(nrows=1, height=3.2):
+    fig = Figure(figsize=(7.0, height * nrows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, 1, sharex=True, squeeze=False)[:, 0]
+    return fig, axes
+
+
+def _finish(fig, axes, path, settle_s, title):
+    for ax in axes:
+        if settle_s:
+            ax.axvline(settle_s, color="0.5", linestyle=":", linewidth=1.0)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time in phase 3 [s]")
+    if title:
+        fig.suptitle(title)
+    h, lab = axes[0].get_legend_handles_labels()
+    if lab:
+        axes[0].legend(loc="best", fontsize="small")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def plot_position_error(logs, path, settle_s: float | None = None, title: str | None = None) -> Path:
+    """Radius error of the tip on the circle vs time [mm] (Figs 4.3, 4.8, 4.13)."""
+    fig, (ax,) = _new()
+    for label, log in _runs(logs).items():
+        tc, m = _circle(log)
+        ax.plot(tc, np.asarray(log["e_pos"])[m] * 1e3, label=label, linewidth=1.0)
+    ax.set_ylabel("position error on the circle [mm]")
+    return _finish(fig, [ax], path, settle_s, title)
+
+
+def plot_force(logs, path, axis: int = 1, settle_s: float | None = None, title: str | None = None) -> Path:
+    """Measured contact force along `axis` (y) vs time with its reference [N] (Figs 4.4, 4.9, 4.14)."""
+    fig, (ax,) = _new()
+    refs = []
+    for label, log in _runs(logs).items():
+        tc, m = _circle(log)
+        ax.plot(tc, np.asarray(log["f_e"])[m, axis], label=label, linewidth=1.0)
+        ref = np.asarray(log["f_ref"])[m, axis]
+        if not any(r.shape == ref.shape and np.allclose(r, ref) for r in refs):
+            refs.append(ref)
+            ax.plot(tc, ref, "k--", linewidth=1.0, label="reference" if len(refs) == 1 else None)
+    ax.set_ylabel(f"force along {'xyz'[axis]} [N]")
+    return _finish(fig, [ax], path, settle_s, title)
+
+
+def plot_normal_travel(logs, path, settle_s: float | None = None, title: str | None = None) -> Path:
+    """Tip displacement along y since the start of phase 3 [mm] (Figs 4.5, 4.10, 4.15)."""
+    fig, (ax,) = _new()
+    for label, log in _runs(logs).items():
+        tc, m = _circle(log)
+        y = np.asarray(log["p"])[m, 1]
+        ax.plot(tc, (y - y[0]) * 1e3, label=label, linewidth=1.0)
+    ax.set_ylabel("tip travel along y [mm]")
+    return _finish(fig, [ax], path, settle_s, title)
+
+
+def plot_orientation_error(logs, path, settle_s: float | None = None, title: str | None = None) -> Path:
+    """Orientation error in XYZ Euler angles vs time [deg], one panel per angle (Figs 4.6, 4.11)."""
+    fig, axes = _new(3, height=2.0)
+    for label, log in _runs(logs).items():
+        tc, m = _circle(log)
+        d = np.degrees(wrap_angle(np.asarray(log["euler_ref"])[m] - np.asarray(log["euler"])[m]))
+        for j, ax in enumerate(axes):
+            ax.plot(tc, d[:, j], label=label, linewidth=1.0)
+    for j, ax in enumerate(axes):
+        ax.set_ylabel(f"error in {_EULER_TEX[EULER_NAMES[j]]} [deg]")
+    return _finish(fig, list(axes), path, settle_s, title)
+
+
+def plot_error_bars(metrics: Mapping, path, thesis: Mapping | None = None, title: str | None = None) -> Path:
+    """Mean absolute position and force errors with std error bars, cases side by side (Figs 4.7, 4.12).
+
+    `metrics`: label -> metrics dict; `thesis`: optional label -> thesis
+    result (same keys, see `report.THESIS_RESULTS`), drawn beside ours
+    (hatched; no error bar where the thesis gives no std).
+    """
+    if not isinstance(metrics, Mapping) or not metrics:
+        raise ConfigError("metrics must be a non-empty mapping label -> metrics dict")
+    labels = list(metrics)
+    x = np.arange(len(labels))
+    fig = Figure(figsize=(max(5.0, 1.6 * len(labels) + 2.0), 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, 2, squeeze=True)
+    sources = [("simulation", metrics, None)]
+    if thesis:
+        sources.append(("thesis", thesis, "//"))
+    width = 0.8 / len(sources)
+    for ax, key, unit in ((axes[0], "position_error_mm", "mm"), (axes[1], "force_error_n", "N")):
+        for k, (src, data, hatch) in enumerate(sources):
+            mean = [_stat(data.get(lab), key, "mean") for lab in labels]
+            std = [_stat(data.get(lab), key, "std") for lab in labels]
+            xs = x + (k - (len(sources) - 1) / 2) * width
+            ax.bar(xs, [np.nan if v is None else v for v in mean], width, label=src, hatch=hatch,
+                   color=f"C{k}", alpha=0.85, edgecolor="k", linewidth=0.5)
+            have = [i for i, s in enumerate(std) if s is not None and mean[i] is not None]
+            if have:
+                ax.errorbar(xs[have], [mean[i] for i in have], yerr=[std[i] for i in have],
+                            fmt="none", ecolor="k", capsize=3, linewidth=1.0)
+        ax.set_xticks(x, labels, rotation=20, ha="right", fontsize="small")
+        ax.set_ylabel(f"mean absolute {'position' if unit == 'mm' else 'force'} error [{unit}]")
+        ax.grid(True, axis="y", alpha=0.3)
+    axes[0].legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def _stat(m, key, stat):
+    if not m or key not in m or m[key] is None:
+        return None
+    return m[key].get(stat)
+
+
+def plot_run(log, out_dir, settle_s: float | None = None, prefix: str = "") -> list[Path]:
+    """The four time plots of one run into `out_dir`; returns their paths."""
+    out = Path(out_dir)
+    return [plot_position_error(log, out / f"{prefix}position_error.png", settle_s),
+            plot_force(log, out / f"{prefix}force_y.png", settle_s=settle_s),
+            plot_normal_travel(log, out / f"{prefix}travel_y.png", settle_s),
+            plot_orientation_error(log, out / f"{prefix}orientation_error.png", settle_s)]

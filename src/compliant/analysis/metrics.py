@@ -1,0 +1,186 @@
+"""Performance metrics of one run, computed from its log (thesis section 4.3).
+
+All metrics are taken over the *evaluation window*: the samples of phase 3
+(the circle, `PHASE_CIRCLE`) whose time is at least `settle_s` after the
+first phase-3 sample. The thesis's statistics are of the absolute error:
+`max |e|`, `mean |e|` and `std |e|` (population std, ddof = 0).
+
+- `position_error_mm`: of the logged `e_pos` (signed radius error on the
+  circle in the xz-plane, m), reported in mm.
+- `force_error_n`: of the logged `e_f = f_e_y - f_ref_y` (N).
+- `normal_travel_mm_max`: travel of the tip along the W y axis (the force
+  axis of the compliance frame), `max(p_y) - min(p_y)` over the window, mm.
+- `orientation_error_deg`: per XYZ Euler angle (`phi`, `theta`, `psi`), max
+  and mean of `|wrap(euler_ref - euler)|` in degrees (wrapped to (-180, 180]).
+- `contact_lost_s`: time in the window during which the true contact force
+  is below `contact_threshold_n` (default 1 N). "Contact force" is the norm of
+  the linear part of `f_true` by default (`contact_axis=None`): independent of
+  the plate's inclination and of the frame; pass `contact_axis=1` to use the
+  y component only. Each sample counts for the interval to the next logged
+  sample (the last sample of the log for the median interval).
+- `sim_time_s`: simulated time covered by the whole log, `t[-1] - t[0]` plus
+  one control period (N rows at 4 ms -> N * 0.004 s).
+
+If the window is empty (the run stopped before phase 3 or before settling),
+the statistics are None and `samples` is 0: the runner still gets a
+`metrics.json` for a failed run. `settle_s`, `window_s` (start, end) and
+`samples` are part of the result; the runner adds `safety_events`,
+`completed` and `wall_time_s`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, ShapeError
+from .log import PHASE_CIRCLE
+
+__all__ = ["compute_metrics", "abs_stats", "circle_radius_error", "wrap_angle",
+           "save_metrics", "load_metrics", "EULER_NAMES", "DEFAULT_CONTACT_THRESHOLD_N"]
+
+EULER_NAMES = ("phi", "theta", "psi")
+DEFAULT_CONTACT_THRESHOLD_N = 1.0
+
+
+def abs_stats(e, scale: float = 1.0) -> dict:
+    """`{max, mean, std}` of `|e| * scale` (std with ddof = 0); None values for an empty `e`."""
+    a = np.abs(np.asarray(e, dtype=float)) * scale
+    if a.size == 0:
+        return {"max": None, "mean": None, "std": None}
+    return {"max": float(a.max()), "mean": float(a.mean()), "std": float(a.std())}
+
+
+def wrap_angle(a):
+    """Wrap angles [rad] to (-pi, pi]."""
+    a = np.asarray(a, dtype=float)
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def circle_radius_error(p_W, centre_W, radius_m: float) -> np.ndarray:
+    """Signed radius error [m] of tip positions on a circle in the xz-plane of W.
+
+    `p_W`: (N, 3) or (3,) tip positions [m]; `centre_W`: (3,) circle centre;
+    returns `sqrt((x - cx)^2 + (z - cz)^2) - radius_m` (positive outside).
+    For the runner, which logs it as `e_pos`.
+    """
+    p = np.asarray(p_W, dtype=float)
+    c = np.asarray(centre_W, dtype=float)
+    if p.shape[-1:] != (3,) or p.ndim > 2 or c.shape != (3,):
+        raise ShapeError(f"p_W must be (3,) or (N, 3) and centre_W (3,), got {p.shape} and {c.shape}")
+    if not (np.isfinite(radius_m) and radius_m > 0):
+        raise ConfigError(f"radius_m must be a finite value > 0 m, got {radius_m!r}")
+    return np.hypot(p[..., 0] - c[0], p[..., 2] - c[2]) - radius_m
+
+
+def _need(log, name, ncols=None):
+    if name not in log:
+        raise ConfigError(f"log has no column {name!r} needed for the metrics; columns: {sorted(log)}")
+    a = np.asarray(log[name])
+    if ncols is not None and (a.ndim != 2 or a.shape[1] < ncols):
+        raise ShapeError(f"log column {name!r} must be (N, {ncols}), got {a.shape}")
+    return a
+
+
+def _durations(t: np.ndarray) -> np.ndarray:
+    """Interval of each sample to the next one; the last one gets the median interval."""
+    if t.size == 0:
+        return t.copy()
+    if t.size == 1:
+        return np.zeros(1)
+    d = np.diff(t)
+    return np.append(d, np.median(d))
+
+
+def evaluation_window(log, settle_s: float) -> np.ndarray:
+    """Boolean mask of phase-3 samples at least `settle_s` after phase 3 starts."""
+    if not (isinstance(settle_s, (int, float, np.floating)) and math.isfinite(settle_s) and settle_s >= 0):
+        raise ConfigError(f"settle_s must be a finite number >= 0 s, got {settle_s!r}")
+    t = _need(log, "t").astype(float)
+    phase = _need(log, "phase")
+    if phase.shape != t.shape:
+        raise ShapeError(f"log columns 't' and 'phase' must have the same length, got {t.shape}, {phase.shape}")
+    circle = phase == PHASE_CIRCLE
+    if not circle.any():
+        return circle
+    t3 = t[circle][0]
+    return circle & (t >= t3 + settle_s - 1e-9)
+
+
+def compute_metrics(log, settle_s: float, contact_threshold_n: float = DEFAULT_CONTACT_THRESHOLD_N,
+                    contact_axis: int | None = None) -> dict:
+    """Metrics of one run from its log (group name -> array, as `read_log` returns).
+
+    Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
+    `euler` (N, 3) [rad] and `f_true` (N, >= 3) [N]. See the module docstring
+    for the definitions; lengths are returned in mm and angles in degrees.
+    """
+    if not (math.isfinite(contact_threshold_n) and contact_threshold_n >= 0):
+        raise ConfigError(f"contact_threshold_n must be a finite force >= 0 N, got {contact_threshold_n!r}")
+    if contact_axis not in (None, 0, 1, 2):
+        raise ConfigError(f"contact_axis must be None (norm of the force) or 0, 1, 2, got {contact_axis!r}")
+    t = _need(log, "t").astype(float)
+    w = evaluation_window(log, settle_s)
+    e_pos = _need(log, "e_pos")[w]
+    e_f = _need(log, "e_f")[w]
+    p = _need(log, "p", 3)[w]
+    d_eul = wrap_angle(_need(log, "euler_ref", 3)[w] - _need(log, "euler", 3)[w])
+    f_true = _need(log, "f_true", 3)[w]
+
+    n = int(w.sum())
+    tw = t[w]
+    out = {
+        "settle_s": float(settle_s),
+        "window_s": [float(tw[0]), float(tw[-1])] if n else None,
+        "samples": n,
+        "position_error_mm": abs_stats(e_pos, 1e3),
+        "force_error_n": abs_stats(e_f),
+        "normal_travel_mm_max": float((p[:, 1].max() - p[:, 1].min()) * 1e3) if n else None,
+        "orientation_error_deg": {},
+        "contact_threshold_n": float(contact_threshold_n),
+        "contact_lost_s": None,
+        "sim_time_s": float(t[-1] - t[0] + (np.median(np.diff(t)) if t.size > 1 else 0.0)) if t.size else 0.0,
+    }
+    for j, name in enumerate(EULER_NAMES):
+        s = abs_stats(d_eul[:, j], 180.0 / np.pi)
+        out["orientation_error_deg"][name] = {"max": s["max"], "mean": s["mean"]}
+    if n:
+        f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
+        out["contact_lost_s"] = float(_durations(t)[w][f < contact_threshold_n].sum())
+    return out
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    return x
+
+
+def save_metrics(metrics: dict, path) -> Path:
+    """Write metrics as strict JSON (NaN/inf become null); return the path."""
+    path = Path(path)
+    path.write_text(json.dumps(_jsonable(metrics), indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def load_metrics(path) -> dict:
+    """Read a `metrics.json` (a file or a run directory holding one)."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "metrics.json"
+    if not p.exists():
+        raise ConfigError(f"no metrics file at {p}")
+    return json.loads(p.read_text())
