@@ -69,11 +69,11 @@ _DTYPES = ("float64", "float32", "int8", "int16", "int32", "int64", "bool")
 
 PHASE_BIAS = 0        # F/T bias and tool identification
 PHASE_APPROACH = 1    # free motion toward the plate
-PHASE_SWITCH = 2      # contact detected: trajectory and controller switch
-PHASE_CIRCLE = 3      # the circle at constant force
+PHASE_SWITCH = 2      # contact detected: controller switch and force ramp, the tip holds
+PHASE_CIRCLE = 3      # the circle at constant force, from its first cycle (metrics window origin)
 PHASE_DONE = 4        # finished or safe stop
 PHASE_NAMES = {PHASE_BIAS: "bias/identification", PHASE_APPROACH: "approach",
-               PHASE_SWITCH: "contact switch", PHASE_CIRCLE: "circle",
+               PHASE_SWITCH: "contact switch/force ramp", PHASE_CIRCLE: "circle",
                PHASE_DONE: "done/safe"}
 
 JOINTS = tuple(str(i) for i in range(1, 7))
