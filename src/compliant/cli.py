@@ -1,6 +1,7 @@
 """The `compliant` command: selects and overrides, nothing more (design principle 7).
 
-Usage and configuration errors exit with status 2 and a one-line message.
+Usage and configuration errors exit with status 2 and a one-line message,
+never a traceback; a failed or safety-stopped run exits with 1.
 """
 
 from __future__ import annotations
@@ -11,44 +12,57 @@ import sys
 from .errors import CompliantError, ConfigError
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: status 2, one line
+        self.print_usage(sys.stderr)
+        print(f"compliant: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="compliant", description="Compliance control of collaborating robots.")
-    sub = p.add_subparsers(dest="cmd", metavar="COMMAND")
+    p = _Parser(prog="compliant", description="Compliance control of collaborating robots (thesis experiments in a simulated cell).")
+    sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
     sub.add_parser("experiments", help="list the built-in experiments")
-    run = sub.add_parser("run", help="run an experiment in the simulated cell")
-    run.add_argument("name")
-    run.add_argument("--config")
-    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    run.add_argument("--out")
-    run.add_argument("--seed", type=int, default=0)
+    run = sub.add_parser("run", help="run an experiment (or a pair: task1, task2) in the simulated cell")
+    run.add_argument("name", help="experiment name, or task1 / task2 for the hybrid + parallel pair")
+    run.add_argument("--config", help="TOML file whose keys override the experiment's")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one key, e.g. task.force_n=20")
+    run.add_argument("--out", help="output folder (default runs/<name>-<timestamp>/)")
+    run.add_argument("--seed", type=int, default=0, help="seed of every random source (default 0)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--plant", help="udp://HOST:PORT of a networked cell (`compliant serve-cell`) instead of the in-process cell")
+    run.add_argument("--ft", help="netft://HOST:PORT or modbus://HOST:PORT wrench sensor (with --plant)")
+    run.add_argument("--fault", action="append", default=[], metavar="SPEC", help="inject a fault, e.g. ft-dropout@12s:0.2s, packet-loss:5%%, ft-nan@10s, overrun@8s:20ms")
+    cmp_ = sub.add_parser("compare", help="run all six experiments and write a report beside the thesis's results")
+    cmp_.add_argument("--out")
+    cmp_.add_argument("--seed", type=int, default=0)
+    cmp_.add_argument("--quiet", action="store_true")
+    exp = sub.add_parser("export", help="export a run's log as CSV or MATLAB")
+    exp.add_argument("run_dir")
+    exp.add_argument("--format", required=True, choices=("csv", "mat"))
+    sub.add_parser("config-reference", help="print the configuration reference (Markdown, generated from the schema)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.cmd is None:
+        parser.print_help()
+        return 0
     try:
-        if args.cmd is None:
-            parser.print_help()
-            return 0
-        if args.cmd in ("experiments", "run"):
-            try:
-                from .tasks import cli_commands  # noqa: PLC0415
-            except ImportError:
-                print(
-                    "compliant: the thesis experiments are not built yet in this version; "
-                    "available now: the robot models, kinematics and the library API (see README).",
-                    file=sys.stderr,
-                )
-                return 1
-            return cli_commands.dispatch(args)
-        raise ConfigError(f"unknown command {args.cmd!r}")
+        from .tasks import cli_commands  # noqa: PLC0415
+
+        return cli_commands.dispatch(args)
     except ConfigError as e:
         print(f"compliant: {e}", file=sys.stderr)
         return 2
     except CompliantError as e:
         print(f"compliant: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("compliant: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

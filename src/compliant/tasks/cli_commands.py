@@ -1,0 +1,83 @@
+"""What the `compliant` subcommands do; `compliant.cli` only parses arguments."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from ..errors import ConfigError
+from .experiments import list_experiments, load_config, resolve
+
+
+def cmd_experiments(args) -> int:
+    for name, desc in list_experiments():
+        print(f"{name:16s} {desc}")
+    print("task1            = task1-hybrid + task1-parallel, side by side with the thesis")
+    print("task2            = task2-hybrid + task2-parallel, side by side with the thesis")
+    return 0
+
+
+def cmd_config_reference(args) -> int:
+    from ..config import render_reference  # noqa: PLC0415
+    from .schema import SCHEMA  # noqa: PLC0415
+
+    sys.stdout.write(render_reference(SCHEMA))
+    return 0
+
+
+def _out_dir(base: str | None, name: str, many: bool) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    if base is None:
+        return Path("runs") / f"{name}-{stamp}"
+    return Path(base) / name if many else Path(base)
+
+
+def cmd_run(args) -> int:
+    names = resolve(args.name)
+    # Validate every configuration before running any of them: a typo fails fast.
+    cfgs = [load_config(n, args.config, args.set, args.seed) for n in names]
+
+    from ..analysis.report import THESIS_RESULTS  # noqa: PLC0415
+    from .runner import run_experiment  # noqa: PLC0415
+    from .summary import side_by_side  # noqa: PLC0415
+    results = []
+    for name, cfg in zip(names, cfgs):
+        out = _out_dir(args.out, name, len(names) > 1)
+        res = run_experiment(cfg, out, progress=not args.quiet, plant=getattr(args, "plant", None), ft=getattr(args, "ft", None), faults=getattr(args, "fault", None) or [])
+        results.append((name, res))
+        print(f"{name}: wrote {out}")
+    print(side_by_side([(n, r.metrics) for n, r in results], THESIS_RESULTS))
+    return 0 if all(r.metrics.get("completed") for _, r in results) else 1
+
+
+def cmd_compare(args) -> int:
+    from .compare import compare_all  # noqa: PLC0415
+
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
+    path = compare_all(out, seed=args.seed, progress=not args.quiet)
+    print(f"report: {path}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from ..analysis.export import export  # noqa: PLC0415
+
+    run_dir = Path(args.run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"run directory {str(run_dir)!r} does not exist")
+    print(export(run_dir, args.format))
+    return 0
+
+
+COMMANDS = {
+    "experiments": cmd_experiments,
+    "config-reference": cmd_config_reference,
+    "run": cmd_run,
+    "compare": cmd_compare,
+    "export": cmd_export,
+}
+
+
+def dispatch(args) -> int:
+    return COMMANDS[args.cmd](args)
