@@ -1,0 +1,212 @@
+"""Fixed-rate loop (structure and counting, no timing bounds) and the hardware interfaces."""
+
+import gc
+import json
+
+import numpy as np
+import pytest
+
+from compliant.errors import ConfigError, DeviceError, SafetyTrip, ShapeError
+from compliant.runtime import (
+    FixedRateLoop,
+    JointState,
+    LLIRobot,
+    LLIStatus,
+    OverrunPolicy,
+    OverrunWarning,
+    PositionCommandable,
+    RobotInterface,
+    StaubliLLI,
+    WrenchSample,
+    WrenchSensor,
+    parse_fault,
+)
+
+SUMMARY_KEYS = {"median", "p99", "p99_9", "max", "mean"}
+
+
+def test_period_and_bounds_are_checked():
+    for bad in (0.0005, 0.005, 0.0):
+        with pytest.raises(ConfigError, match="1 ms to 4 ms"):
+            FixedRateLoop(period_s=bad)
+    loop = FixedRateLoop(period_s=0.001)
+    with pytest.raises(ConfigError, match="bounded"):
+        loop.run(lambda k, t: None)
+    with pytest.raises(ConfigError, match="not both"):
+        loop.run(lambda k, t: None, n_cycles=3, duration_s=1.0)
+    with pytest.raises(ConfigError, match="n_cycles"):
+        loop.run(lambda k, t: None, n_cycles=0)
+    with pytest.raises(ConfigError, match="valid"):
+        OverrunPolicy(action="ignore")
+    with pytest.raises(ConfigError, match="trip_after"):
+        OverrunPolicy(action="trip", trip_after=0)
+
+
+def test_250hz_run_reports_stats_for_the_log():
+    seen = []
+    res = FixedRateLoop(period_s=0.004).run(lambda k, t: seen.append((k, t)), n_cycles=100)
+    d = res.stats.as_dict()
+    json.dumps(d)  # written with the log
+    assert res.stop_reason == "n_cycles" and res.trip is None
+    assert d["period_s"] == 0.004 and d["count"] == len(seen)
+    assert set(d["compute_s"]) == SUMMARY_KEYS and set(d["lateness_s"]) == SUMMARY_KEYS
+    c = d["compute_s"]
+    assert 0.0 <= c["median"] <= c["p99"] <= c["p99_9"] <= c["max"]
+    assert d["lateness_s"]["median"] >= 0.0  # never woken before the deadline
+    # every deadline either ran or was skipped after an overrun (shared machine)
+    assert d["count"] + d["missed_deadlines"] == 100
+    ks = [k for k, _ in seen]
+    assert ks == sorted(ks) and ks[0] == 0
+    assert all(t == pytest.approx(k * 0.004) for k, t in seen)
+
+
+def test_injected_overrun_is_counted_and_deadlines_skipped():
+    seen = []
+
+    def cycle(k, t):
+        seen.append(k)
+        if k == 20:
+            import time
+
+            time.sleep(0.010)
+
+    res = FixedRateLoop(period_s=0.004).run(cycle, n_cycles=40)
+    st = res.stats
+    assert st.overruns >= 1 and st.missed_deadlines >= 2
+    # 10 ms after deadline 20 is past deadline 22.5: the next cycle run is 23 or later
+    assert seen[seen.index(20) + 1] >= 23
+    assert st.compute_s.max() >= 0.010
+    assert st.count + st.missed_deadlines == 40
+
+
+def test_overrun_fault_spec_stalls_one_cycle():
+    loop = FixedRateLoop(period_s=0.004, faults=(parse_fault("overrun@40ms:12ms"),))
+    res = loop.run(lambda k, t: None, n_cycles=30)
+    assert res.stats.overruns >= 1
+    assert res.stats.compute_s.max() >= 0.012
+    assert int(np.sum(res.stats.compute_s >= 0.012)) == 1  # it fires once
+
+
+def test_trip_policy_after_n_consecutive_overruns():
+    import time
+
+    loop = FixedRateLoop(period_s=0.002, overrun_policy=OverrunPolicy(action="trip", trip_after=3))
+    res = loop.run(lambda k, t: time.sleep(0.003), n_cycles=50)  # every cycle overruns
+    assert res.stop_reason == "overrun trip"
+    assert res.stats.count == 3 and res.stats.max_consecutive_overruns == 3
+    assert isinstance(res.trip, SafetyTrip) and "3 cycles in a row" in res.trip.reason
+    with pytest.raises(SafetyTrip):
+        res.raise_for_trip()
+
+
+def test_warn_policy_warns():
+    import time
+
+    loop = FixedRateLoop(period_s=0.002, overrun_policy=OverrunPolicy(action="warn"))
+    with pytest.warns(OverrunWarning, match="overran"):
+        res = loop.run(lambda k, t: time.sleep(0.003) if k == 1 else None, n_cycles=5)
+    assert res.stats.overruns >= 1 and res.stop_reason == "n_cycles"
+
+
+def test_callback_stops_and_duration_bounds():
+    res = FixedRateLoop(period_s=0.001).run(lambda k, t: k < 9, n_cycles=100)
+    assert res.stop_reason == "callback" and res.stats.count + res.stats.missed_deadlines <= 10
+    res = FixedRateLoop(period_s=0.004).run(lambda k, t: None, duration_s=0.04)
+    assert res.stop_reason == "duration"
+    assert res.stats.count + res.stats.missed_deadlines == 10
+
+
+def test_gc_disabled_during_run_and_restored_even_on_error():
+    assert gc.isenabled()
+    states = []
+    FixedRateLoop(period_s=0.001).run(lambda k, t: states.append(gc.isenabled()), n_cycles=3)
+    assert states and not any(states) and gc.isenabled()
+
+    def boom(k, t):
+        raise DeviceError("sensor gone")
+
+    with pytest.raises(DeviceError):
+        FixedRateLoop(period_s=0.001).run(boom, n_cycles=3)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+# ---- interfaces ----------------------------------------------------------------
+
+
+def test_samples_are_immutable_and_checked():
+    s = WrenchSample(t=1.0, wrench=[1, 2, 3, 4, 5, 6], status=0, seq=7, ok=True)
+    with pytest.raises(ValueError):
+        s.wrench[0] = 9.0
+    with pytest.raises(AttributeError):
+        s.ok = False
+    with pytest.raises(ShapeError):
+        WrenchSample(t=0.0, wrench=[1, 2, 3], status=0, seq=0, ok=True)
+    j = JointState(t=0.0, q=np.zeros(6), seq=1)
+    assert j.q.shape == (6,) and j.qd is None
+    with pytest.raises(ShapeError):
+        JointState(t=0.0, q=np.zeros(6), seq=1, qd=np.zeros(5))
+
+
+class _FakeLLI:
+    """A stand-in binding (the vendor LLI cannot ship), recording what it is told."""
+
+    period_s = 0.004
+
+    def __init__(self):
+        self.state = LLIStatus(power_on=True, safety_ok=True, in_fault=False)
+        self.tau = self.setpoint = None
+        self.powered_off = False
+
+    def on_cycle(self, callback):
+        self.callback = callback
+
+    def cycle_time(self):
+        return 0.123
+
+    def joint_positions(self):
+        return np.arange(6.0)
+
+    def joint_velocities(self):
+        return np.ones(6)
+
+    def set_torque_feedforward(self, tau):
+        self.tau = tau
+
+    def set_setpoints(self, q, qd):
+        self.setpoint = (q, qd)
+
+    def status(self):
+        return self.state
+
+    def power_off(self):
+        self.powered_off = True
+
+
+def test_lli_adapter_is_a_robot_and_trips_on_controller_faults():
+    lli = _FakeLLI()
+    assert isinstance(lli, StaubliLLI)
+    robot = LLIRobot(lli)
+    assert isinstance(robot, RobotInterface) and isinstance(robot, PositionCommandable)
+    js = robot.read()
+    assert js.t == 0.123 and js.seq == 1 and np.array_equal(js.q, np.arange(6.0))
+    robot.write_torque(np.full(6, 2.0))
+    assert np.array_equal(lli.tau, np.full(6, 2.0))
+    with pytest.raises(ShapeError):
+        robot.write_torque(np.zeros(5))
+    lli.state = LLIStatus(power_on=True, safety_ok=False, in_fault=False, message="e-stop")
+    with pytest.raises(SafetyTrip, match="e-stop"):
+        robot.write_torque(np.zeros(6))
+    robot.close()
+    assert lli.powered_off
+
+
+def test_drivers_conform_to_wrench_sensor():
+    from compliant.drivers.netft import NetFTDriver
+    from compliant.drivers.wago import WagoFTReader
+    from compliant.drivers.wago_analog import WrenchScaling
+
+    with NetFTDriver("127.0.0.1", 9) as ft:
+        assert isinstance(ft, WrenchSensor)
+    rd = WagoFTReader("127.0.0.1", 9, scaling=WrenchScaling.from_gains(np.ones(6)))
+    assert isinstance(rd, WrenchSensor)
+    rd.close()
