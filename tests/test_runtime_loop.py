@@ -109,8 +109,10 @@ def test_warn_policy_warns():
 
 
 def test_callback_stops_and_duration_bounds():
-    res = FixedRateLoop(period_s=0.001).run(lambda k, t: k < 9, n_cycles=100)
-    assert res.stop_reason == "callback" and res.stats.count + res.stats.missed_deadlines <= 10
+    ks = []
+    res = FixedRateLoop(period_s=0.001).run(lambda k, t: ks.append(k) or k < 9, n_cycles=100)
+    assert res.stop_reason == "callback" and res.stats.count == len(ks)
+    assert ks[-1] >= 9 and all(k < 9 for k in ks[:-1])  # stopped at the first False
     res = FixedRateLoop(period_s=0.004).run(lambda k, t: None, duration_s=0.04)
     assert res.stop_reason == "duration"
     assert res.stats.count + res.stats.missed_deadlines == 10

@@ -1,0 +1,239 @@
+"""A fake WAGO 750 Modbus TCP coupler on loopback.
+
+`FakeWagoCoupler(source, scaling)` is a small threaded TCP server (one
+thread, `select`, bound to 127.0.0.1 unless told otherwise, ephemeral port by
+default) speaking the frame format of `modbus_tcp.py`. Its input process
+image holds `n_registers` registers; registers 0-5 are the six analog
+channels, fed from `source(t)` (a wrench [N, N·m] at time t [s] since
+`start()`) through the inverse scaling and quantized as a 750-456 module
+does (`wago_analog.volts_to_register`). Function codes 3 and 4 both read the
+input image from 0x0000 (as a WAGO coupler does, `reference-data.md`); any
+other function gets exception 1, a range outside the image exception 2.
+
+We chose a hand-written server over pymodbus's asyncio server: it starts and
+stops synchronously from any thread, owns no event loop, and gives the
+pymodbus client an independent implementation of the protocol to talk to.
+
+Faults (`runtime.faults`, time since `start()`):
+  FTDropout  : requests in the window get no answer (the client times out)
+  PacketLoss : each request unanswered with `fraction` (seeded)
+  FTNaN      : all analog channels at full scale (0x7FF8, an over-range input)
+`disconnect_clients()` closes every connection (a pulled cable, a coupler
+reset). Malformed frames are counted and dropped; a frame whose length field
+is absurd closes its connection (the stream cannot be resynchronized).
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConfigError, DeviceError
+from ..runtime.faults import Fault, FTDropout, FTNaN, PacketLoss
+from . import modbus_tcp as mb
+from .wago_analog import REG_MAX, WrenchScaling, volts_to_register
+
+
+class FakeWagoCoupler:
+    """Loopback Modbus TCP coupler. Use as a context manager, or `start()` / `close()`."""
+
+    def __init__(
+        self,
+        source: Callable[[float], np.ndarray],
+        scaling: WrenchScaling,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        n_registers: int = 6,
+        faults: tuple[Fault, ...] = (),
+        seed: int = 0,
+        max_clients: int = 4,
+        max_duration_s: float = 60.0,
+    ):
+        if not callable(source):
+            raise ConfigError(f"source must be a callable t -> (6,) wrench, got {type(source).__name__}")
+        if not isinstance(scaling, WrenchScaling):
+            raise ConfigError(f"scaling must be a WrenchScaling, got {type(scaling).__name__}")
+        if not isinstance(n_registers, int) or not 6 <= n_registers <= 256:
+            raise ConfigError(f"n_registers must be an int in 6..256, got {n_registers!r}")
+        if not (np.isfinite(max_duration_s) and max_duration_s > 0):
+            raise ConfigError(f"max_duration_s must be finite and > 0, got {max_duration_s!r}")
+        self.source, self.scaling = source, scaling
+        self.n_registers, self.faults = n_registers, tuple(faults)
+        self.max_clients, self.max_duration_s = int(max_clients), float(max_duration_s)
+        self._rng = np.random.default_rng(seed)
+        self._listen = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            self._listen.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self._listen.bind((host, port))
+            self._listen.listen(self.max_clients)
+        except OSError as e:
+            self._listen.close()
+            raise DeviceError(f"FakeWagoCoupler cannot listen on {host}:{port}: {e}") from e
+        self._listen.setblocking(False)
+        self.address: tuple[str, int] = self._listen.getsockname()
+        self._clients: dict[socket.socket, bytearray] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._kick = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0 = time.monotonic()
+        self.connections = self.requests = self.responses = self.exceptions = 0
+        self.bad_frames = self.unanswered = 0
+
+    # ---- public ---------------------------------------------------------
+    def start(self) -> "FakeWagoCoupler":
+        if self._thread is None:
+            self._t0 = time.monotonic()
+            self._thread = threading.Thread(target=self._serve, name="FakeWagoCoupler", daemon=True)
+            self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop the thread, close every socket; idempotent."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self._drop_all()
+        self._listen.close()
+
+    def disconnect_clients(self) -> None:
+        """Close all client connections at the next loop turn (connection loss)."""
+        self._kick.set()
+
+    def __enter__(self) -> "FakeWagoCoupler":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def stats(self) -> dict:
+        with self._lock:
+            return {
+                "connections": self.connections,
+                "requests": self.requests,
+                "responses": self.responses,
+                "exceptions": self.exceptions,
+                "bad_frames": self.bad_frames,
+                "unanswered": self.unanswered,
+            }
+
+    # ---- device model -----------------------------------------------------
+    def process_image(self, t: float) -> list[int]:
+        """Input registers at time t [s]: six quantized channels, then zeros."""
+        if any(isinstance(f, FTNaN) and f.active(t) for f in self.faults):
+            channels = [REG_MAX] * 6
+        else:
+            volts = self.scaling.to_volts(np.asarray(self.source(t), dtype=float))
+            channels = [int(r) for r in volts_to_register(volts)]
+        return channels + [0] * (self.n_registers - 6)
+
+    def _answer(self, frame: bytes, t: float) -> bytes | None:
+        with self._lock:
+            self.requests += 1
+        try:
+            req = mb.decode_read_request(frame)
+        except mb.ModbusExceptionResponse as e:
+            with self._lock:
+                self.exceptions += 1
+            return mb.encode_exception(e.transaction, frame[6], e.function, e.code)
+        except DeviceError:
+            with self._lock:
+                self.bad_frames += 1
+            return None
+        lost = any(isinstance(f, FTDropout) and f.active(t) for f in self.faults) or any(
+            isinstance(f, PacketLoss) and f.lose(t, self._rng.random()) for f in self.faults
+        )
+        if lost:
+            with self._lock:
+                self.unanswered += 1
+            return None
+        if req.count < 1 or req.count > mb.MAX_READ or req.address + req.count > self.n_registers:
+            with self._lock:
+                self.exceptions += 1
+            code = mb.EXC_ILLEGAL_VALUE if not 1 <= req.count <= mb.MAX_READ else mb.EXC_ILLEGAL_ADDRESS
+            return mb.encode_exception(req.transaction, req.unit, req.function, code)
+        regs = self.process_image(t)[req.address : req.address + req.count]
+        with self._lock:
+            self.responses += 1
+        return mb.encode_read_response(req.transaction, req.unit, req.function, regs)
+
+    # ---- server loop ------------------------------------------------------
+    def _drop(self, s: socket.socket) -> None:
+        self._clients.pop(s, None)
+        try:
+            s.close()
+        except OSError:
+            pass
+
+    def _drop_all(self) -> None:
+        for s in list(self._clients):
+            self._drop(s)
+
+    def _on_readable(self, s: socket.socket) -> None:
+        try:
+            data = s.recv(4096)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(s)
+            return
+        buf = self._clients[s]
+        buf += data
+        while len(buf) >= 6:
+            try:
+                n = mb.frame_length(bytes(buf[:6]))
+            except DeviceError:
+                with self._lock:
+                    self.bad_frames += 1
+                self._drop(s)
+                return
+            if len(buf) < n:
+                return
+            frame = bytes(buf[:n])
+            del buf[:n]
+            reply = self._answer(frame, time.monotonic() - self._t0)
+            if reply is not None:
+                try:
+                    s.sendall(reply)
+                except OSError:
+                    self._drop(s)
+                    return
+
+    def _serve(self) -> None:
+        t_end = self._t0 + self.max_duration_s
+        try:
+            while not self._stop.is_set() and time.monotonic() < t_end:
+                if self._kick.is_set():
+                    self._kick.clear()
+                    self._drop_all()
+                socks = [self._listen, *self._clients]
+                try:
+                    ready, _, _ = select.select(socks, [], [], 0.02)
+                except (OSError, ValueError):
+                    break
+                for s in ready:
+                    if s is self._listen:
+                        try:
+                            conn, _ = self._listen.accept()
+                        except OSError:
+                            continue
+                        if len(self._clients) >= self.max_clients:
+                            conn.close()
+                            continue
+                        conn.setblocking(False)
+                        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        self._clients[conn] = bytearray()
+                        with self._lock:
+                            self.connections += 1
+                    elif s in self._clients:
+                        self._on_readable(s)
+        finally:
+            self._drop_all()

@@ -1,0 +1,221 @@
+"""WAGO 750 path: ±10 V register format, Modbus TCP frames byte-exact, reader <-> fake coupler."""
+
+import socket
+import struct
+import time
+
+import numpy as np
+import pytest
+
+from compliant.drivers import modbus_tcp as mb
+from compliant.drivers.wago import WagoFTReader
+from compliant.drivers.wago_analog import (
+    LSB_V,
+    WrenchScaling,
+    is_saturated,
+    register_to_volts,
+    volts_to_register,
+)
+from compliant.drivers.wago_fake import FakeWagoCoupler
+from compliant.errors import ConfigError, DeviceError, SingularityError
+from compliant.runtime.faults import parse_faults
+
+GAINS = np.array([50.0, 50.0, 150.0, 5.0, 5.0, 8.0])  # N/V, N·m/V: illustrative config values
+W0 = np.array([120.0, -75.5, 420.0, 3.3, -12.0, 0.7])
+
+
+# ---- register format -------------------------------------------------------------
+
+
+def test_register_format_table():
+    assert LSB_V == 10.0 / 4096
+    assert register_to_volts(0x8000) == -10.0
+    assert register_to_volts(0x0000) == 0.0
+    assert register_to_volts(0x7FF8) == 10.0 - 10.0 / 4096
+    assert register_to_volts(0x4000) == 5.0 and register_to_volts(0xC000) == -5.0
+    assert register_to_volts(0x0007) == 0.0  # the three low bits are unused
+    assert register_to_volts(0x000F) == LSB_V
+    assert register_to_volts(0xFFF8) == -LSB_V and register_to_volts(-8) == -LSB_V
+    assert volts_to_register(-10.0) == 0x8000 and volts_to_register(10.0) == 0x7FF8
+    assert volts_to_register(12.0) == 0x7FF8 and volts_to_register(-15.0) == 0x8000  # saturate
+    assert volts_to_register(5.0) == 0x4000 and volts_to_register(-LSB_V) == 0xFFF8
+    assert volts_to_register(0.6 * LSB_V) == 0x0008 and volts_to_register(0.4 * LSB_V) == 0
+    assert list(is_saturated([0x8000, 0x7FF8, 0x7FF0, 0x0000])) == [True, True, False, False]
+    with pytest.raises(ConfigError):
+        register_to_volts(0x10000)
+
+
+def test_quantization_error_is_half_a_step():
+    v = np.random.default_rng(0).uniform(-9.99, 9.99, 5000)
+    err = register_to_volts(volts_to_register(v)) - v
+    assert np.max(np.abs(err)) <= LSB_V / 2 + 1e-12
+    assert np.max(np.abs(err)) > 0.45 * LSB_V  # really quantized, not passed through
+
+
+def test_scaling_gains_and_calibration():
+    s = WrenchScaling.from_gains(GAINS)
+    assert np.allclose(s.to_wrench(np.ones(6)), GAINS)
+    C = np.eye(6) * 40.0 + np.random.default_rng(1).normal(0, 3.0, (6, 6))
+    c = WrenchScaling.from_calibration(C)
+    v = np.random.default_rng(2).uniform(-5, 5, 6)
+    assert np.allclose(c.to_volts(c.to_wrench(v)), v)
+    with pytest.raises(SingularityError):
+        WrenchScaling(np.ones((6, 6)))
+    with pytest.raises(ConfigError, match="non-zero"):
+        WrenchScaling.from_gains([1, 1, 0, 1, 1, 1])
+
+
+# ---- Modbus TCP frames, byte-exact --------------------------------------------------
+
+
+def test_read_request_byte_exact():
+    frame = mb.encode_read_request(0x0102, 1, 4, 0x0000, 6)
+    hand = b"\x01\x02" b"\x00\x00" b"\x00\x06" b"\x01" b"\x04" b"\x00\x00" b"\x00\x06"
+    assert frame == hand
+    assert frame == struct.pack(">HHHBBHH", 0x0102, 0, 6, 1, 4, 0, 6)
+    assert mb.decode_read_request(hand) == mb.ReadRequest(0x0102, 1, 4, 0, 6)
+    assert mb.encode_read_request(0xFFFF, 0xFF, 3, 0x0010, 2) == bytes.fromhex("ffff0000 0006 ff 03 0010 0002")
+    with pytest.raises(ConfigError):
+        mb.encode_read_request(1, 1, 5, 0, 6)
+    with pytest.raises(ConfigError):
+        mb.encode_read_request(1, 1, 4, 0, 126)
+
+
+def test_read_response_byte_exact():
+    regs = (0x8000, 0x7FF8, 0x0000, 0x4000, 0xC000, 0x0001)
+    hand = bytes.fromhex("0007 0000 000f 01 04 0c 8000 7ff8 0000 4000 c000 0001")
+    assert mb.encode_read_response(7, 1, 4, regs) == hand
+    assert len(hand) == 7 + 2 + 12 and struct.unpack(">H", hand[4:6])[0] == 15
+    r = mb.decode_read_response(hand)
+    assert r == mb.ReadResponse(7, 1, 4, regs)
+    assert list(register_to_volts(np.array(r.registers))) == [-10.0, 10 - LSB_V, 0.0, 5.0, -5.0, 0.0]
+
+
+def test_exception_and_malformed_frames():
+    exc = bytes.fromhex("0009 0000 0003 01 84 02")
+    assert mb.encode_exception(9, 1, 4, mb.EXC_ILLEGAL_ADDRESS) == exc
+    with pytest.raises(mb.ModbusExceptionResponse) as e:
+        mb.decode_read_response(exc)
+    assert e.value.code == 2 and e.value.function == 4 and e.value.transaction == 9
+    bad = {
+        "protocol id": bytes.fromhex("0001 0001 0006 01 04 0000 0006"),
+        "does not match": bytes.fromhex("0001 0000 0007 01 04 0000 0006"),
+        "5 bytes": bytes.fromhex("0001 0000 0007 01 04 0000 0006 00"),
+    }
+    for what, frame in bad.items():
+        with pytest.raises(DeviceError, match=what):
+            mb.decode_read_request(frame)
+    with pytest.raises(DeviceError, match="byte count"):
+        mb.decode_read_response(bytes.fromhex("0001 0000 0006 01 04 03 0000 00"))
+    with pytest.raises(DeviceError, match="length"):
+        mb.frame_length(bytes.fromhex("0001 0000 0000"))
+    assert mb.frame_length(bytes.fromhex("0001 0000 0006")) == 12
+
+
+# ---- fake coupler over a raw socket --------------------------------------------------
+
+
+def _exchange(sock, frame):
+    sock.sendall(frame)
+    head = sock.recv(6, socket.MSG_WAITALL)
+    return head + sock.recv(mb.frame_length(head) - 6, socket.MSG_WAITALL)
+
+
+def test_fake_coupler_answers_hand_built_frames():
+    scaling = WrenchScaling.from_gains(GAINS)
+    src = lambda t: scaling.to_wrench([-10.0, 10.0, 0.0, 5.0, -5.0, 1.0])
+    with FakeWagoCoupler(src, scaling, n_registers=8, max_duration_s=10) as dev:
+        with socket.create_connection(dev.address, timeout=2.0) as s:
+            reply = _exchange(s, bytes.fromhex("0042 0000 0006 01 04 0000 0006"))
+            # 1 V = 409.6 steps -> 410 -> 410 << 3 = 0x0CD0
+            assert reply == bytes.fromhex("0042 0000 000f 01 04 0c 8000 7ff8 0000 4000 c000 0cd0")
+            assert _exchange(s, bytes.fromhex("0043 0000 0006 01 03 0006 0002")) == bytes.fromhex(
+                "0043 0000 0007 01 03 04 0000 0000"
+            )
+            assert _exchange(s, bytes.fromhex("0044 0000 0006 01 04 0006 0003")) == bytes.fromhex(
+                "0044 0000 0003 01 84 02"
+            )  # past the process image
+            assert _exchange(s, bytes.fromhex("0045 0000 0006 01 01 0000 0001")) == bytes.fromhex(
+                "0045 0000 0003 01 81 01"
+            )  # coils: illegal function
+            s.sendall(bytes.fromhex("0046 0000 0000 01"))  # absurd length: connection closed
+            assert s.recv(10) == b""
+        assert dev.stats()["bad_frames"] == 1 and dev.stats()["exceptions"] == 2
+
+
+# ---- reader <-> fake coupler on loopback ----------------------------------------------
+
+
+def test_round_trip_within_quantization_gains_and_calibration():
+    for scaling in (
+        WrenchScaling.from_gains(GAINS),
+        WrenchScaling.from_calibration(np.diag(GAINS) + np.random.default_rng(4).normal(0, 2.0, (6, 6))),
+    ):
+        with FakeWagoCoupler(lambda t: W0, scaling, max_duration_s=10) as dev:
+            with WagoFTReader(*dev.address, scaling=scaling, timeout_s=0.5) as rd:
+                s = rd.read()
+                assert s.ok and s.seq == 1 and s.status == 0
+                assert np.all(np.abs(s.wrench - W0) <= scaling.resolution / 2 + 1e-9)
+                assert not np.allclose(s.wrench, W0, atol=1e-9, rtol=0)  # quantized
+                rd.bias()
+                assert np.allclose(rd.read().wrench, 0.0, atol=1e-9)
+
+
+def test_holding_register_function_code_and_time_varying_source():
+    scaling = WrenchScaling.from_gains(GAINS)
+    src = lambda t: np.array([100.0 * np.sin(2 * np.pi * t), 0, 0, 0, 0, 0])
+    with FakeWagoCoupler(src, scaling, max_duration_s=10) as dev:
+        with WagoFTReader(*dev.address, scaling=scaling, function_code=3, timeout_s=0.5) as rd:
+            xs = {round(rd.read().wrench[0], 6) for _ in range(5) if not time.sleep(0.01)}
+            assert len(xs) >= 2  # fresh values, not a cached reply
+            assert all(abs(x) <= 100.0 + GAINS[0] * LSB_V for x in xs)
+
+
+def test_timeout_connection_loss_and_reconnect():
+    scaling = WrenchScaling.from_gains(GAINS)
+    faults = parse_faults(["ft-dropout@0s:0.15s"])
+    with FakeWagoCoupler(lambda t: W0, scaling, faults=faults, max_duration_s=10) as dev:
+        rd = WagoFTReader(*dev.address, scaling=scaling, timeout_s=0.02, reconnect_interval_s=0.02)
+        s = rd.read()
+        assert not s.ok and "timeout" in s.reason and np.all(np.isnan(s.wrench))
+        assert rd.stats()["timeouts"] == 1
+        end = time.monotonic() + 2.0
+        while not rd.read().ok and time.monotonic() < end:
+            time.sleep(0.005)
+        assert rd.read().ok and rd.stats()["reconnects"] >= 1
+        dev.disconnect_clients()
+        time.sleep(0.06)
+        s = rd.read()
+        assert not s.ok and "connection lost" in s.reason and rd.stats()["disconnects"] == 1
+        assert rd.read().ok  # first reconnect attempt is immediate
+        rd.close()
+        with pytest.raises(DeviceError, match="closed"):
+            rd.read()
+
+
+def test_no_server_and_raise_mode():
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    scaling = WrenchScaling.from_gains(GAINS)
+    with WagoFTReader("127.0.0.1", port, scaling=scaling, timeout_s=0.02) as rd:
+        s = rd.read()
+        assert not s.ok and "not connected" in s.reason
+        s = rd.read()
+        assert not s.ok and "waiting to reconnect" in s.reason  # rate-limited, no blocking
+    with WagoFTReader("127.0.0.1", port, scaling=scaling, timeout_s=0.02, on_error="raise") as rd:
+        with pytest.raises(DeviceError, match="not connected"):
+            rd.read()
+    with pytest.raises(ConfigError, match="function_code"):
+        WagoFTReader(scaling=scaling, function_code=6)
+    with pytest.raises(ConfigError, match="WrenchScaling"):
+        WagoFTReader(scaling=GAINS)
+
+
+def test_over_range_channels_are_flagged():
+    scaling = WrenchScaling.from_gains(GAINS)
+    with FakeWagoCoupler(lambda t: W0, scaling, faults=parse_faults(["ft-nan@0s"]), max_duration_s=10) as dev:
+        with WagoFTReader(*dev.address, scaling=scaling, timeout_s=0.5) as rd:
+            s = rd.read()
+            assert not s.ok and "full scale" in s.reason and rd.stats()["saturated"] == 1
+            assert np.allclose(s.wrench, GAINS * (10 - LSB_V))
