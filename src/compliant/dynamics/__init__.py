@@ -1,0 +1,60 @@
+"""Dynamics of thesis 2.3: Newton-Euler and its terms, friction, balancer,
+task-space dynamics, forward dynamics, parameter sets.
+
+Signs: f_e is the wrench the tip exerts on the environment (at the tip, W
+axes, linear first); the joint torque that exerts it is +J^T f_e, part of
+h(q, qd, f_e) of eq. 2.45. tau_frc and tau_spr are what the motors must
+supply because of friction and the spring.
+"""
+
+from .balancer import NOMINAL_BALANCER, Balancer, BalancerParams, carried_fraction, size_balancer
+from .forward import accel, accel_explicit
+from .friction import NOMINAL_FRICTION, FrictionModel, FrictionParams, coupling_matrix
+from .params import Perturbation, attach_nominal, perturbed
+from .rigid import (
+    GRAVITY,
+    NE,
+    coriolis_ne,
+    external_forces,
+    gravity_ne,
+    h,
+    h_star,
+    inertia_ne,
+    kinetic_energy,
+    potential_energy,
+    rne,
+    tau_e_ne,
+)
+from .task_space import TaskDynamics, task_dynamics, task_inertia
+
+__all__ = [
+    "GRAVITY",
+    "NE",
+    "NOMINAL_BALANCER",
+    "NOMINAL_FRICTION",
+    "Balancer",
+    "BalancerParams",
+    "FrictionModel",
+    "FrictionParams",
+    "Perturbation",
+    "TaskDynamics",
+    "accel",
+    "accel_explicit",
+    "attach_nominal",
+    "carried_fraction",
+    "coriolis_ne",
+    "coupling_matrix",
+    "external_forces",
+    "gravity_ne",
+    "h",
+    "h_star",
+    "inertia_ne",
+    "kinetic_energy",
+    "perturbed",
+    "potential_energy",
+    "rne",
+    "size_balancer",
+    "task_dynamics",
+    "task_inertia",
+    "tau_e_ne",
+]
