@@ -39,11 +39,11 @@ def pose_vector(robot, q, seq: str = "XYZ", frame: str = "tip") -> np.ndarray:
     return np.concatenate([X[:3, 3], rot_to_euler(X[:3, :3], seq)])
 
 
-def _E_R_inv(euler, seq, tol, what):
+def _E_R_inv(euler, seq, tol, q, frame):
     try:
         return euler_rate_matrix_inv(euler, seq, tol)
     except SingularityError as e:
-        raise SingularityError(f"{what}: {e}") from None
+        raise SingularityError(f"analytic Jacobian of {frame!r} at q = {np.round(q, 6)}: {e}") from None
 
 
 def analytic_jacobian(robot, q, seq: str = "XYZ", frame: str = "tip", tol: float = SINGULAR_TOL) -> np.ndarray:
@@ -54,7 +54,7 @@ def analytic_jacobian(robot, q, seq: str = "XYZ", frame: str = "tip", tol: float
     """
     x = pose_vector(robot, q, seq, frame)
     J = robot.jacob0(q, frame)
-    J[3:] = _E_R_inv(x[3:], seq, tol, f"analytic Jacobian of {frame!r} at q = {np.round(q, 6)}") @ J[3:]
+    J[3:] = _E_R_inv(x[3:], seq, tol, q, frame) @ J[3:]
     return J
 
 
@@ -79,7 +79,7 @@ def analytic_state(robot, q, qd, seq: str = "XYZ", frame: str = "tip", tol: floa
     x = pose_vector(robot, q, seq, frame)
     J = robot.jacob0(q, frame)
     a = robot.jdot_qd(q, qd, frame)
-    Einv = _E_R_inv(x[3:], seq, tol, f"analytic Jacobian of {frame!r} at q = {np.round(q, 6)}")
+    Einv = _E_R_inv(x[3:], seq, tol, q, frame)
     J[3:] = Einv @ J[3:]
     xd = J @ qd
     Ed = euler_rate_matrix_dot(x[3:], xd[3:], seq)

@@ -89,6 +89,9 @@ class IKFlags:
     wrist: Wrist
 
 
+_FLAGS = {(s, e, w): IKFlags(s, e, w) for s in Shoulder for e in Elbow for w in Wrist}
+
+
 @dataclass(frozen=True)
 class WristArmGeometry:
     """The DH numbers the closed form uses, read from a checked table [m, rad]."""
@@ -100,7 +103,7 @@ class WristArmGeometry:
     a3: float
     d4: float
     d6: float
-    offsets: tuple  # theta offsets of rows 1..6
+    offsets: np.ndarray  # (6,) theta offsets of rows 1..6
 
 
 _SHAPE = ((None, -HALF_PI), (None, 0.0), (0.0, HALF_PI), (0.0, -HALF_PI), (0.0, HALF_PI))
@@ -128,7 +131,7 @@ def _geometry_of(dh: tuple) -> WristArmGeometry:
     ca, sa = math.cos(r1.alpha), math.sin(r1.alpha)
     T_pre = np.array([[1.0, 0, 0, r1.a], [0, ca, -sa, 0], [0, sa, ca, 0], [0, 0, 0, 1.0]])
     return WristArmGeometry(
-        T_pre, r1.d, dh[1].a, dh[1].d + dh[2].d, dh[2].a, dh[3].d, dh[5].d, tuple(r.theta_offset for r in dh)
+        T_pre, r1.d, dh[1].a, dh[1].d + dh[2].d, dh[2].a, dh[3].d, dh[5].d, np.array([r.theta_offset for r in dh])
     )
 
 
@@ -278,7 +281,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
             )
             for t4, t5, t6, wflag in _wrist(R36, th4_free):
                 Q.append((t1, t2, t3, t4, t5, t6))
-                flags.append(IKFlags(sflag, eflag, wflag))
+                flags.append(_FLAGS[sflag, eflag, wflag])
     if not Q:
         raise UnreachableError(
             f"wrist centre at {min(far):.6g} m from the joint-2 axis (nearest shoulder branch) is outside "
