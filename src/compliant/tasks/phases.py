@@ -1,0 +1,188 @@
+"""The task state machine of thesis 4.2 and the references it produces for robot 1.
+
+Phase 0 (BIAS): F/T bias and tool identification (driven by the runner).
+Phase 1 (APPROACH): free motion along the approach axis (+y of W) at constant
+speed, reached smoothly from rest (the speed rises along a quintic over
+`ACCEL_TIME_S`, so the reference has no velocity step).
+Phase 2 (SWITCH): the measured force along the approach exceeds
+`task.contact_threshold_n`. References are re-seeded from the measured tip
+position (velocity reference 0) and the force reference rises from the
+measured force to `task.force_n` along a quintic over `task.force_ramp_s`,
+while the tip holds (bumpless switching, issue 6 item 8).
+Phase 3 (CIRCLE): the circle of radius `circle.radius_m` in the xz-plane of
+the compliance frame, starting at the contact point (which lies on the circle
+at `circle.start_angle_deg`), angle along a quintic with peak tangential speed
+`circle.peak_speed_mps` (thesis 4.2: 29.45 s for 5 cm at 0.02 m/s).
+Phase 4 (DONE): the circle is complete; the tip holds its last reference.
+
+Compliance frame (thesis 4.2): origin at the tip, axes of robot 1's base
+frame, which is W. The motion reference along y (the force axis) is the
+contact position; with `task.impedance_preload` it is moved force_n / K_y
+into the plate so that pure impedance (Z3) nominally presses with force_n.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from ..trajectory.circle import CircleArc
+from ..trajectory.force import SmoothForce
+
+ACCEL_TIME_S = 0.5  # s, the approach speed rises from 0 along a quintic over this time [our choice]
+APPROACH_AXIS = np.array([0.0, 1.0, 0.0])  # +y of W (thesis 4.2)
+CIRCLE_AXES = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))  # xz-plane of C
+
+
+class Phase(IntEnum):
+    BIAS = 0
+    APPROACH = 1
+    SWITCH = 2
+    CIRCLE = 3
+    DONE = 4
+
+
+@dataclass
+class TaskReference:
+    """Robot 1 references at one instant, all in W (= compliance frame axes).
+
+    p, v, a: tip position [m], velocity [m/s], acceleration [m/s^2];
+    R: orientation reference; f_d: force reference of the control law (6,);
+    f_task: the task's force reference (what the force error is measured
+    against, also when f_d = 0 as in Z3); phase; circle centre (or None).
+    """
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    R: np.ndarray
+    f_d: np.ndarray
+    f_task: np.ndarray
+    phase: Phase
+    center: np.ndarray | None = None
+
+
+def approach_offset(t: float, speed: float) -> tuple[float, float, float]:
+    """Distance [m], speed and acceleration along the approach at time t since it began.
+
+    The speed is `speed * h(t / T)` for t < T = ACCEL_TIME_S (h the rest-to-rest
+    quintic), then constant; the distance is its integral, so
+    s(T) = speed T / 2 and s(t) = speed (t - T / 2) after.
+    """
+    T = ACCEL_TIME_S
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if t < T:
+        x = t / T
+        s = speed * T * x**4 * (2.5 - 3.0 * x + x * x)
+        v = speed * x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+        a = speed * 30.0 * x * x * (1.0 - x) ** 2 / T
+        return s, v, a
+    return speed * (t - 0.5 * T), speed, 0.0
+
+
+@dataclass
+class TaskPhases:
+    """Phase logic and robot 1 references; see the module docstring.
+
+    `begin_approach(t, p_start, R)` starts phase 1; then call `update(t, p_meas,
+    f_y)` once per control cycle.
+    """
+
+    force_n: float
+    contact_threshold_n: float
+    approach_speed_mps: float
+    force_ramp_s: float
+    radius_m: float
+    peak_speed_mps: float
+    start_angle_rad: float = 0.0
+    force_reference: bool = True
+    preload_m: float = 0.0  # shift of the y reference into the plate (impedance_preload)
+    phase: Phase = Phase.BIAS
+    t_phase: float = 0.0
+    t_switch: float | None = None
+    t_circle: float | None = None
+    p_contact: np.ndarray | None = None
+    f_contact: float = 0.0
+    circle: CircleArc | None = None
+    _p0: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _R: np.ndarray = field(default_factory=lambda: np.eye(3))
+    _ramp: SmoothForce | None = None
+    _zero3: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @classmethod
+    def from_config(cls, cfg: dict) -> "TaskPhases":
+        preload = 0.0
+        if cfg["task.impedance_preload"]:
+            k_y = cfg["gains.parallel.k"][1]
+            preload = cfg["task.force_n"] / k_y if k_y > 0 else 0.0
+        return cls(
+            force_n=cfg["task.force_n"],
+            contact_threshold_n=cfg["task.contact_threshold_n"],
+            approach_speed_mps=cfg["task.approach_speed_mps"],
+            force_ramp_s=cfg["task.force_ramp_s"],
+            radius_m=cfg["circle.radius_m"],
+            peak_speed_mps=cfg["circle.peak_speed_mps"],
+            start_angle_rad=math.radians(cfg["circle.start_angle_deg"]),
+            force_reference=cfg["task.force_reference"],
+            preload_m=preload,
+        )
+
+    @property
+    def circle_duration_s(self) -> float:
+        return 1.875 * 2.0 * math.pi * self.radius_m / self.peak_speed_mps
+
+    def begin_approach(self, t: float, p_start, R) -> None:
+        self.phase = Phase.APPROACH
+        self.t_phase = float(t)
+        self._p0 = np.array(p_start, dtype=float)
+        self._R = np.array(R, dtype=float)
+
+    def _switch(self, t: float, p_meas, f_y: float) -> None:
+        self.phase = Phase.SWITCH
+        self.t_switch = self.t_phase = float(t)
+        self.p_contact = np.array(p_meas, dtype=float)
+        self.f_contact = float(f_y)
+        f0 = np.zeros(6)
+        f0[1] = f_y
+        f1 = np.zeros(6)
+        f1[1] = self.force_n
+        self._ramp = SmoothForce(f0, f1, self.force_ramp_s)
+        c = math.cos(self.start_angle_rad), math.sin(self.start_angle_rad)
+        d = -(c[0] * CIRCLE_AXES[0] + c[1] * CIRCLE_AXES[1])
+        self.circle = CircleArc.from_start(self.p_contact, d, self.radius_m, axes=CIRCLE_AXES, peak_speed=self.peak_speed_mps)
+
+    def update(self, t: float, p_meas, f_y: float) -> TaskReference:
+        """Advance the phase logic at time t [s] and return robot 1's references."""
+        if self.phase == Phase.APPROACH and f_y > self.contact_threshold_n:
+            self._switch(t, p_meas, f_y)
+        if self.phase == Phase.SWITCH and t - self.t_switch >= self.force_ramp_s:
+            self.phase = Phase.CIRCLE
+            self.t_circle = self.t_phase = self.t_switch + self.force_ramp_s
+        if self.phase == Phase.CIRCLE and t - self.t_circle >= self.circle.duration:
+            self.phase = Phase.DONE
+            self.t_phase = self.t_circle + self.circle.duration
+
+        z = self._zero3
+        f_task = np.zeros(6)
+        center = None
+        if self.phase == Phase.APPROACH:
+            s, sd, sdd = approach_offset(t - self.t_phase, self.approach_speed_mps)
+            p, v, a = self._p0 + s * APPROACH_AXIS, sd * APPROACH_AXIS, sdd * APPROACH_AXIS
+        elif self.phase == Phase.SWITCH:
+            p, v, a = self.p_contact.copy(), z.copy(), z.copy()
+            f_task = self._ramp.sample(t - self.t_switch)[0]
+            center = self.circle.center
+        elif self.phase in (Phase.CIRCLE, Phase.DONE):
+            p, v, a = self.circle.sample(t - self.t_circle)
+            f_task[1] = self.force_n
+            center = self.circle.center
+        else:  # BIAS: the runner drives robot 1 in joint space
+            p, v, a = self._p0.copy(), z.copy(), z.copy()
+        if self.phase >= Phase.SWITCH:
+            p[1] = self.p_contact[1] + self.preload_m
+        f_d = f_task.copy() if self.force_reference else np.zeros(6)
+        return TaskReference(p, v, a, self._R, f_d, f_task, self.phase, center)
