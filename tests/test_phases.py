@@ -69,3 +69,18 @@ def test_z3_force_reference_zero_and_preload():
     r = next(r for _, r in out if r.phase == Phase.CIRCLE)
     assert np.all(r.f_d == 0) and r.f_task[1] == cfg["task.force_n"]
     assert r.p[1] == pytest.approx(ph.p_contact[1] + cfg["task.force_n"] / cfg["gains.parallel.k"][1])
+
+
+def test_plate_rotation_pose_twist_and_travel():
+    from compliant.tasks.robot2 import PlateRotation
+
+    m = PlateRotation(np.eye(4), [0.0, 0.0, -0.49], math.radians(3.5), 12.0, 2.0)
+    ys = [m.sample(t)[0][1, 3] for t in np.linspace(0, 24, 2401)]
+    assert (max(ys) - min(ys)) * 1000 == pytest.approx(2 * 490 * math.sin(math.radians(3.5)), rel=1e-3)
+    h = 1e-5
+    for t in (1.0, 3.0, 7.7):
+        (Xp, vp, _), (Xm, vm, _), (X, v, a) = m.sample(t + h), m.sample(t - h), m.sample(t)
+        np.testing.assert_allclose((Xp[:3, 3] - Xm[:3, 3]) / (2 * h), v[:3], atol=1e-9)
+        np.testing.assert_allclose((vp - vm) / (2 * h), a, atol=1e-8)
+        # the plate turns about x only
+        assert abs(X[0, 1]) < 1e-15 and X[0, 0] == 1.0
