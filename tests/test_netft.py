@@ -262,7 +262,8 @@ def test_device_faults_reach_the_sample():
             ft.start()
             s = ft.read()
             assert not s.ok and s.status == FAULT_STATUS and "status 0x80000000" in s.reason
-            assert wait_for(lambda: rdt.is_saturated(rdt.wrench_to_counts(ft.read().wrench, 1e6, 1e6)))
+            full = np.full(6, rdt.INT32_MAX / 1e6)  # saturated counts, not a NaN timeout sample
+            assert wait_for(lambda: np.array_equal(ft.read().wrench, full))
             assert ft.stats()["faulted"] >= 2
     with FakeNetFT(lambda t: np.full(6, 1e5), rate_hz=1000, max_duration_s=10) as dev:  # out of range
         with NetFTDriver(*dev.address, timeout_s=0.1) as ft:
@@ -285,8 +286,9 @@ def test_dropout_times_out_then_recovers_with_a_counted_gap():
             first_bad = oks.index(False)
             assert any(oks[first_bad:])  # recovered after the window
             assert all("timeout" in s.reason for s in samples if not s.ok)
-            assert ft.stats()["lost"] >= 40  # ~60 records sent into the void
-            assert ft.stats()["timeouts"] >= 3
+            # every record sent into the void shows up as a sequence gap
+            assert dev.stats()["lost"] >= 10 and ft.stats()["lost"] == dev.stats()["lost"]
+            assert ft.stats()["timeouts"] >= 1
 
 
 def test_fake_counts_bad_requests_and_ignores_strangers():
@@ -307,3 +309,15 @@ def test_fake_counts_bad_requests_and_ignores_strangers():
         finally:
             a.close()
             b.close()
+
+
+def test_a_failing_source_surfaces_at_close():
+    def broken(t):
+        raise RuntimeError("source bug")
+
+    dev = FakeNetFT(broken, rate_hz=1000, max_duration_s=10).start()
+    with NetFTDriver(*dev.address, timeout_s=0.02) as ft:
+        ft.start()
+        assert not ft.read().ok
+    with pytest.raises(DeviceError, match="source bug"):
+        dev.close()

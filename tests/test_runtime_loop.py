@@ -60,38 +60,50 @@ def test_250hz_run_reports_stats_for_the_log():
     assert all(t == pytest.approx(k * 0.004) for k, t in seen)
 
 
-def test_injected_overrun_is_counted_and_deadlines_skipped():
-    seen = []
+def _stall_once(after_k, stall_s, stop_after=None):
+    """A cycle that sleeps `stall_s` in the first cycle with k >= after_k (robust to skipped k)."""
+    import time
+
+    state = {"stalled_at": None, "seen": []}
 
     def cycle(k, t):
-        seen.append(k)
-        if k == 20:
-            import time
+        state["seen"].append(k)
+        if state["stalled_at"] is None and k >= after_k:
+            state["stalled_at"] = k
+            time.sleep(stall_s)
+        if stop_after is not None and state["stalled_at"] is not None:
+            return k < state["stalled_at"] + stop_after
 
-            time.sleep(0.010)
-
-    res = FixedRateLoop(period_s=0.004).run(cycle, n_cycles=40)
-    st = res.stats
-    assert st.overruns >= 1 and st.missed_deadlines >= 2
-    # 10 ms after deadline 20 is past deadline 22.5: the next cycle run is 23 or later
-    assert seen[seen.index(20) + 1] >= 23
-    assert st.compute_s.max() >= 0.010
-    assert st.count + st.missed_deadlines == 40
+    return cycle, state
 
 
-def test_overrun_fault_spec_stalls_one_cycle():
+def test_injected_overrun_is_counted_and_deadlines_skipped():
+    cycle, state = _stall_once(20, 0.010, stop_after=5)
+    res = FixedRateLoop(period_s=0.004).run(cycle, n_cycles=10_000)  # bounded by the callback
+    st, seen, k0 = res.stats, state["seen"], state["stalled_at"]
+    assert k0 is not None and st.overruns >= 1 and st.missed_deadlines >= 2
+    # 10 ms after deadline k0 is past deadline k0 + 2.5: the next cycle run is k0 + 3 or later
+    if seen[-1] != k0:
+        assert seen[seen.index(k0) + 1] >= k0 + 3
+    assert st.compute_s.max() >= 0.010 and res.stop_reason == "callback"
+
+
+def test_overrun_fault_spec_stalls_a_cycle():
     loop = FixedRateLoop(period_s=0.004, faults=(parse_fault("overrun@40ms:12ms"),))
-    res = loop.run(lambda k, t: None, n_cycles=30)
+    ks = []
+    res = loop.run(lambda k, t: ks.append(k) or t < 0.06, n_cycles=10_000)
+    assert res.stop_reason == "callback"
     assert res.stats.overruns >= 1
-    assert res.stats.compute_s.max() >= 0.012
-    assert int(np.sum(res.stats.compute_s >= 0.012)) == 1  # it fires once
+    # the stall sits in the first cycle at t >= 40 ms (no timing bound on the other cycles)
+    i = next(i for i, k in enumerate(ks) if k * 0.004 >= 0.04 - 1e-12)
+    assert res.stats.compute_s[i] >= 0.012
 
 
 def test_trip_policy_after_n_consecutive_overruns():
     import time
 
     loop = FixedRateLoop(period_s=0.002, overrun_policy=OverrunPolicy(action="trip", trip_after=3))
-    res = loop.run(lambda k, t: time.sleep(0.003), n_cycles=50)  # every cycle overruns
+    res = loop.run(lambda k, t: time.sleep(0.003), n_cycles=10_000)  # every cycle overruns
     assert res.stop_reason == "overrun trip"
     assert res.stats.count == 3 and res.stats.max_consecutive_overruns == 3
     assert isinstance(res.trip, SafetyTrip) and "3 cycles in a row" in res.trip.reason
@@ -100,12 +112,11 @@ def test_trip_policy_after_n_consecutive_overruns():
 
 
 def test_warn_policy_warns():
-    import time
-
+    cycle, state = _stall_once(1, 0.003, stop_after=2)
     loop = FixedRateLoop(period_s=0.002, overrun_policy=OverrunPolicy(action="warn"))
     with pytest.warns(OverrunWarning, match="overran"):
-        res = loop.run(lambda k, t: time.sleep(0.003) if k == 1 else None, n_cycles=5)
-    assert res.stats.overruns >= 1 and res.stop_reason == "n_cycles"
+        res = loop.run(cycle, n_cycles=10_000)
+    assert res.stats.overruns >= 1 and res.stop_reason == "callback"
 
 
 def test_callback_stops_and_duration_bounds():

@@ -173,7 +173,7 @@ def test_holding_register_function_code_and_time_varying_source():
 
 def test_timeout_connection_loss_and_reconnect():
     scaling = WrenchScaling.from_gains(GAINS)
-    faults = parse_faults(["ft-dropout@0s:0.15s"])
+    faults = parse_faults(["ft-dropout@0s:0.3s"])
     with FakeWagoCoupler(lambda t: W0, scaling, faults=faults, max_duration_s=10) as dev:
         rd = WagoFTReader(*dev.address, scaling=scaling, timeout_s=0.02, reconnect_interval_s=0.02)
         s = rd.read()
@@ -184,7 +184,10 @@ def test_timeout_connection_loss_and_reconnect():
             time.sleep(0.005)
         assert rd.read().ok and rd.stats()["reconnects"] >= 1
         dev.disconnect_clients()
-        time.sleep(0.06)
+        end = time.monotonic() + 2.0
+        while dev.client_count and time.monotonic() < end:
+            time.sleep(0.005)
+        assert dev.client_count == 0
         s = rd.read()
         assert not s.ok and "connection lost" in s.reason and rd.stats()["disconnects"] == 1
         assert rd.read().ok  # first reconnect attempt is immediate
@@ -219,3 +222,15 @@ def test_over_range_channels_are_flagged():
             s = rd.read()
             assert not s.ok and "full scale" in s.reason and rd.stats()["saturated"] == 1
             assert np.allclose(s.wrench, GAINS * (10 - LSB_V))
+
+
+def test_a_failing_source_is_a_device_failure_exception():
+    def broken(t):
+        raise RuntimeError("source bug")
+
+    scaling = WrenchScaling.from_gains(GAINS)
+    with FakeWagoCoupler(broken, scaling, max_duration_s=10) as dev:
+        with WagoFTReader(*dev.address, scaling=scaling, timeout_s=0.5) as rd:
+            s = rd.read()
+            assert not s.ok and "exception response 4" in s.reason
+            assert rd.stats()["exceptions"] == 1 and rd.connected  # the connection stays up

@@ -118,6 +118,7 @@ class NetFTDriver:
 
     def start(self, sample_count: int = 0, *, buffered: bool = False) -> None:
         """Start streaming (0x0002, or 0x0003 buffered); 0 samples = endless."""
+        self._discard_queued()  # datagrams of an earlier stream would poison the sequence
         self.sequence.reset()
         self._last = None
         self._send(rdt.CMD_START_BUFFERED if buffered else rdt.CMD_START_REALTIME, sample_count)
@@ -134,10 +135,10 @@ class NetFTDriver:
             self._send(rdt.CMD_SET_BIAS)
             return
         self._offset = np.zeros(6)
-        acc, n, deadline = np.zeros(6), 0, self.clock() + max(1.0, 50 * self.timeout_s)
+        acc, n, deadline = np.zeros(6), 0, time.monotonic() + max(1.0, 50 * self.timeout_s)
         seen = None
         while n < self.bias_samples:
-            if self.clock() > deadline:
+            if time.monotonic() > deadline:
                 raise DeviceError(
                     f"Net F/T {self.device}: local bias got {n} of {self.bias_samples} good samples"
                 )
@@ -164,6 +165,15 @@ class NetFTDriver:
             if self.sequence.update(rec.rdt_sequence) in ("first", "next", "gap", "resync"):
                 newest = rec
         return newest
+
+    def _discard_queued(self) -> None:
+        while True:
+            try:
+                self._sock.recvfrom(_MAX_DATAGRAM + 1)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
 
     def _drain(self) -> rdt.RDTRecord | None:
         newest = None

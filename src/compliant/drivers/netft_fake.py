@@ -110,6 +110,7 @@ class FakeNetFT:
         self.sent = self.lost = self.requests = self.bad_requests = self.ignored = 0
         self.bias_requests = 0
         self._datagrams = 0
+        self.error: Exception | None = None
         self._t_start = 0.0
 
     # ---- public ---------------------------------------------------------
@@ -120,17 +121,28 @@ class FakeNetFT:
         return self
 
     def close(self) -> None:
-        """Stop the thread and close the socket; idempotent."""
+        """Stop the thread and close the socket; idempotent.
+
+        Raises DeviceError if the server thread died of an error (e.g. the
+        source raised), so a broken test source does not pass as a timeout.
+        """
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self._sock.close()
+        err, self.error = self.error, None
+        if err is not None:
+            raise DeviceError(f"FakeNetFT server thread failed: {err!r}") from err
 
     def __enter__(self) -> "FakeNetFT":
         return self.start()
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.close()
+        except DeviceError:
+            if exc_type is None:
+                raise
 
     @property
     def streaming(self) -> bool:
@@ -229,6 +241,9 @@ class FakeNetFT:
                 rec = self._record(mj / self.rate_hz, mj, self.first_sequence + self._n)
                 batch.append(rdt.encode_record(rec))
                 self._n += 1
+            if not batch:
+                self._streaming = False
+                return now
             if self._delivered(t):
                 try:
                     self._sock.sendto(b"".join(batch), self._client)
@@ -245,6 +260,13 @@ class FakeNetFT:
         return self._t_start + self._next_m / self.rate_hz
 
     def _serve(self) -> None:
+        try:
+            self._serve_until_stopped()
+        except Exception as e:  # e.g. the source raised: stop, keep the error for close()
+            self._streaming = False
+            self.error = e
+
+    def _serve_until_stopped(self) -> None:
         t_end = time.monotonic() + self.max_duration_s
         while not self._stop.is_set():
             now = time.monotonic()

@@ -106,6 +106,11 @@ class FakeWagoCoupler:
         """Close all client connections at the next loop turn (connection loss)."""
         self._kick.set()
 
+    @property
+    def client_count(self) -> int:
+        """Open client connections."""
+        return len(self._clients)
+
     def __enter__(self) -> "FakeWagoCoupler":
         return self.start()
 
@@ -158,7 +163,12 @@ class FakeWagoCoupler:
                 self.exceptions += 1
             code = mb.EXC_ILLEGAL_VALUE if not 1 <= req.count <= mb.MAX_READ else mb.EXC_ILLEGAL_ADDRESS
             return mb.encode_exception(req.transaction, req.unit, req.function, code)
-        regs = self.process_image(t)[req.address : req.address + req.count]
+        try:
+            regs = self.process_image(t)[req.address : req.address + req.count]
+        except Exception:  # a failing source is a device failure, not a dead server
+            with self._lock:
+                self.exceptions += 1
+            return mb.encode_exception(req.transaction, req.unit, req.function, mb.EXC_DEVICE_FAILURE)
         with self._lock:
             self.responses += 1
         return mb.encode_read_response(req.transaction, req.unit, req.function, regs)

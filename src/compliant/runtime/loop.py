@@ -229,9 +229,9 @@ class FixedRateLoop:
                     consecutive += 1
                     max_consecutive = max(max_consecutive, consecutive)
                     # skip to the first deadline still in the future
-                    behind = (end - t0) // period_ns + 1
-                    missed += int(behind - next_k)
-                    next_k = int(behind)
+                    behind = min(int((end - t0) // period_ns + 1), n_deadlines)
+                    missed += behind - next_k
+                    next_k = behind
                     if policy.action == "warn":
                         warnings.warn(
                             f"control cycle {k} overran: {compute[i - 1] * 1e3:.2f} ms "
