@@ -21,6 +21,7 @@ from compliant.runtime import (
     WrenchSensor,
     parse_fault,
 )
+from compliant.runtime.interfaces import require_period
 
 SUMMARY_KEYS = {"median", "p99", "p99_9", "max", "mean"}
 
@@ -211,6 +212,9 @@ def test_lli_adapter_is_a_robot_and_trips_on_controller_faults():
         robot.write_torque(np.zeros(6))
     robot.close()
     assert lli.powered_off
+    require_period(0.004, lli)
+    with pytest.raises(ConfigError, match="CS8C cycle"):
+        require_period(0.002, lli)
 
 
 def test_drivers_conform_to_wrench_sensor():
