@@ -159,6 +159,8 @@ class FixedOrientation(Trajectory):
             raise ConfigError("a fixed orientation has no remaining time: give t_blend > 0 [s]")
         return OrientationSlerp(R, self.R, t_blend, w0=w, wd0=wd)
 
+    reseed = reseed_rot
+
 
 class EulerInterp(VectorTrajectory):
     """Quintic interpolation of Euler angles `x0` -> `x1` [rad] (set `seq`, default "XYZ").
