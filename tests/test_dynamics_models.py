@@ -218,3 +218,14 @@ def test_perturbed_bad_input(robot):
         perturbed(robot, com_shift_m=np.zeros((6, 2)))
     with pytest.raises(ConfigError, match="Robot"):
         perturbed(lambda: "not a robot")
+
+
+def test_parameter_summary_is_plain_data(robot):
+    import json
+
+    from compliant.dynamics import parameter_summary
+
+    s = parameter_summary(robot)
+    json.dumps(s)  # serialisable
+    assert s["balancer"]["k_N_m"] == robot.balancer.params.k
+    assert "[est]" in s["friction"]["source"] and len(s["links"]) == 6

@@ -10,7 +10,7 @@ supply because of friction and the spring.
 from .balancer import NOMINAL_BALANCER, Balancer, BalancerParams, carried_fraction, size_balancer
 from .forward import accel, accel_explicit
 from .friction import NOMINAL_FRICTION, FrictionModel, FrictionParams, coupling_matrix
-from .params import Perturbation, attach_nominal, perturbed
+from .params import Perturbation, attach_nominal, parameter_summary, perturbed
 from .rigid import (
     GRAVITY,
     NE,
@@ -50,6 +50,7 @@ __all__ = [
     "h_star",
     "inertia_ne",
     "kinetic_energy",
+    "parameter_summary",
     "perturbed",
     "potential_energy",
     "rne",

@@ -29,6 +29,7 @@ model's static joint-2 gravity torque over a working range.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -88,20 +89,21 @@ class Balancer:
         self.joint = int(joint)
 
     def _theta(self, q2: float) -> float:
-        if not np.isfinite(q2):
+        q2 = float(q2)
+        if not math.isfinite(q2):
             raise ConfigError(f"q2 must be finite, got {q2}")
-        return float(q2) + self.params.theta0
+        return q2 + self.params.theta0
 
     def length(self, q2: float) -> float:
         """Spring length L [m] at joint-2 angle q2 [rad]."""
         p = self.params
         th = self._theta(q2)
-        return float(np.sqrt(p.a * p.a + p.b * p.b - 2.0 * p.a * p.b * np.cos(th)))
+        return math.sqrt(p.a * p.a + p.b * p.b - 2.0 * p.a * p.b * math.cos(th))
 
     def length_rate(self, q2: float) -> float:
         """dL/dq2 = a b sin(theta) / L [m/rad]."""
         p = self.params
-        return p.a * p.b * np.sin(self._theta(q2)) / self.length(q2)
+        return p.a * p.b * math.sin(self._theta(q2)) / self.length(q2)
 
     def force(self, q2: float) -> float:
         """Spring tension F = F0 + k (L - L0) [N] (> 0 pulls the anchors together)."""

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._check import vec
-from .rigid import GRAVITY, _Gravity, external_forces
+from .rigid import GRAVITY, external_forces, with_gravity
 
 
 def accel(robot, q, qd, tau, f_e=None, gravity=True, friction=True, balancer=True, g: float = GRAVITY) -> np.ndarray:
@@ -34,11 +34,11 @@ def accel(robot, q, qd, tau, f_e=None, gravity=True, friction=True, balancer=Tru
     if balancer and robot.balancer is not None:
         tau = tau - robot.balancer(q)
     model, data = robot.model, robot.data
-    with _Gravity(model, g if gravity else 0.0):
-        if f_e is None:
-            return pin.aba(model, data, q, qd, tau).copy()
-        fext = external_forces(robot, q, vec(f_e, 6, "f_e"))
-        return pin.aba(model, data, q, qd, tau, fext).copy()
+    g = g if gravity else 0.0
+    if f_e is None:
+        return with_gravity(model, g, pin.aba, model, data, q, qd, tau).copy()
+    fext = external_forces(robot, q, vec(f_e, 6, "f_e"))
+    return with_gravity(model, g, pin.aba, model, data, q, qd, tau, fext).copy()
 
 
 def accel_explicit(robot, q, qd, tau, f_e=None, gravity=True, friction=True, balancer=True, g: float = GRAVITY) -> np.ndarray:

@@ -146,3 +146,38 @@ def perturbed(
     if return_report:
         return robot, Perturbation(seed, mass_f, shift, fric_f, float(armature_scale), float(balancer_scale))
     return robot
+
+
+def parameter_summary(robot: Robot) -> dict:
+    """The dynamic parameters of a robot as plain lists/floats (for logs and reports), with their sources."""
+    out = {
+        "name": robot.name,
+        "links": None
+        if robot.links is None
+        else [{"mass_kg": float(L.mass), "com_m": np.asarray(L.com, float).tolist(), "inertia_kgm2": np.asarray(L.inertia, float).tolist()} for L in robot.links],
+        "links_source": "CAD inertials of the ROS-Industrial xacros [src], DH frames",
+        "armature_kgm2": robot.armature.tolist(),
+        "armature_source": "[est] reference-data.md ranges",
+        "tool": None if robot.tool is None else {"name": robot.tool.name, "mass_kg": float(robot.tool.mass), "com_F_m": np.asarray(robot.tool.com_F, float).tolist()},
+        "friction": None,
+        "balancer": None,
+    }
+    if robot.friction is not None:
+        p = robot.friction.params
+        out["friction"] = {
+            "coulomb_Nm": p.coulomb.tolist(),
+            "static_Nm": p.static.tolist(),
+            "stribeck_velocity_rad_s": p.stribeck_velocity.tolist(),
+            "stribeck_exponent": p.stribeck_exponent.tolist(),
+            "viscous_Nms_rad": p.viscous.tolist(),
+            "coupling56": p.coupling56,
+            "smooth": robot.friction.smooth,
+            "source": "[est] reference-data.md scaled ranges",
+        }
+    if robot.balancer is not None:
+        p = robot.balancer.params
+        out["balancer"] = {
+            "a_m": p.a, "b_m": p.b, "theta0_rad": p.theta0, "k_N_m": p.k, "F0_N": p.F0, "L0_m": p.L0,
+            "source": "[est] sized by size_balancer() on the nominal model",
+        }
+    return out

@@ -44,7 +44,7 @@ def _tip_frame_id(robot, frame: str) -> int:
     return robot._fid(frame)
 
 
-def external_forces(robot, q, f_e, frame: str = "tip"):
+def external_forces(robot, q, f_e, frame: str = "tip") -> list:
     """Pinocchio fext (one Force per joint, joint-local) for the tip wrench f_e.
 
     f_e (6,) [N, N m]: wrench the tip exerts on the environment, at the origin
@@ -55,37 +55,30 @@ def external_forces(robot, q, f_e, frame: str = "tip"):
     model, data = robot.model, robot.data
     fid = _tip_frame_id(robot, frame)
     pin.forwardKinematics(model, data, q)
-    oMf = pin.updateFramePlacement(model, data, fid)
+    p_tip = pin.updateFramePlacement(model, data, fid).translation
     f = -f_e[:3]
-    n_tip = -f_e[3:]
     # as a spatial force about the W origin, then into the joint frame
-    f_world = pin.Force(f, n_tip + _cross(oMf.translation, f))
+    f_world = pin.Force(f, _cross(p_tip, f) - f_e[3:])
     parent = model.frames[fid].parentJoint
-    fext = pin.StdVec_Force()
-    for j in range(model.njoints):
-        fext.append(data.oMi[parent].actInv(f_world) if j == parent else pin.Force.Zero())
+    fext = [_ZERO_FORCE] * model.njoints
+    fext[parent] = data.oMi[parent].actInv(f_world)
     return fext
 
 
-class _Gravity:
-    """Context manager: the model's gravity is (0, 0, -g) inside, restored after."""
+_ZERO_FORCE = pin.Force.Zero()
 
-    __slots__ = ("model", "g", "saved")
 
-    def __init__(self, model, g: float):
-        self.model = model
-        self.g = float(g)
-
-    def __enter__(self):
-        lin = self.model.gravity.linear
-        self.saved = lin.copy()
-        if lin[0] != 0.0 or lin[1] != 0.0 or lin[2] != -self.g:
-            self.model.gravity.linear = np.array([0.0, 0.0, -self.g])
-        return self
-
-    def __exit__(self, *exc):
-        self.model.gravity.linear = self.saved
-        return False
+def with_gravity(model, g: float, fn, *args):
+    """fn(*args) with the model's gravity set to (0, 0, -g) in W (eq. 2.59), restored after."""
+    lin = model.gravity.linear  # a view into the model
+    if lin[0] == 0.0 and lin[1] == 0.0 and lin[2] == -g:
+        return fn(*args)
+    saved = lin.copy()
+    model.gravity.linear = np.array([0.0, 0.0, -float(g)])
+    try:
+        return fn(*args)
+    finally:
+        model.gravity.linear = saved
 
 
 def NE(robot, q, qd, qdd, g: float = GRAVITY, f_e=None, frame: str = "tip") -> np.ndarray:
@@ -101,11 +94,10 @@ def NE(robot, q, qd, qdd, g: float = GRAVITY, f_e=None, frame: str = "tip") -> n
     if not np.isfinite(g):
         raise ConfigError(f"g must be a finite gravity magnitude in m/s^2, got {g}")
     model, data = robot.model, robot.data
-    with _Gravity(model, g):
-        if f_e is None:
-            return pin.rnea(model, data, q, qd, qdd).copy()
-        fext = external_forces(robot, q, vec(f_e, 6, "f_e"), frame)
-        return pin.rnea(model, data, q, qd, qdd, fext).copy()
+    if f_e is None:
+        return with_gravity(model, g, pin.rnea, model, data, q, qd, qdd).copy()
+    fext = external_forces(robot, q, vec(f_e, 6, "f_e"), frame)
+    return with_gravity(model, g, pin.rnea, model, data, q, qd, qdd, fext).copy()
 
 
 def rne(robot, q, qd, qdd, f_e=None, gravity=True, friction=True, balancer=True, g: float = GRAVITY) -> np.ndarray:
@@ -175,8 +167,7 @@ def kinetic_energy(robot, q, qd) -> float:
 def potential_energy(robot, q, g: float = GRAVITY, balancer=True) -> float:
     """U = gravity potential (zero at z_W = 0) + balancer spring energy [J]."""
     q = robot.check_q(q)
-    with _Gravity(robot.model, g):
-        U = float(pin.computePotentialEnergy(robot.model, robot.data, q))
+    U = float(with_gravity(robot.model, g, pin.computePotentialEnergy, robot.model, robot.data, q))
     if balancer and robot.balancer is not None:
         U += robot.balancer.energy(q[robot.balancer.joint])
     return U

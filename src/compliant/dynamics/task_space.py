@@ -22,7 +22,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..errors import SingularityError
-from .rigid import GRAVITY, _Gravity
+from .rigid import GRAVITY, with_gravity
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 RCOND_MIN = 1e-12  # reciprocal condition number of J M^-1 J^T below which Lambda is refused
@@ -41,30 +41,43 @@ class TaskDynamics(NamedTuple):
     g: np.ndarray  # (n,)
 
 
-def _lambda_from(J: np.ndarray, Minv: np.ndarray, rcond_min: float, where: str) -> np.ndarray:
+def _upper_to_symmetric(A: np.ndarray) -> np.ndarray:
+    """Fill the strict lower triangle from the upper one, in place (cheaper than triu + triu.T)."""
+    n = A.shape[0]
+    il = _TRIL.get(n)
+    if il is None:
+        il = _TRIL[n] = np.tril_indices(n, -1)
+    A[il] = A.T[il]
+    return A
+
+
+_TRIL: dict = {}
+
+
+def _lambda_from(J: np.ndarray, Minv: np.ndarray, rcond_min: float, q: np.ndarray) -> np.ndarray:
     A = J @ Minv @ J.T
     c, info = lapack.dpotrf(A)
     if info == 0:
-        rcond, info = lapack.dpocon(c, float(np.abs(A).sum(axis=0).max()))
+        rcond, info = lapack.dpocon(c, float(np.abs(A).sum(axis=0).max()))  # 1-norm of A
     if info != 0 or rcond < rcond_min:
         raise SingularityError(
-            f"J M^-1 J^T is singular at {where} (reciprocal condition {rcond if info == 0 else 0.0:.2e} "
+            f"J M^-1 J^T is singular at q = {np.round(q, 4).tolist()} (reciprocal condition {rcond if info == 0 else 0.0:.2e} "
             f"< {rcond_min:.0e}): Lambda of eq. 2.46 does not exist at a kinematic singularity"
         )
     Lam, _ = lapack.dpotri(c)
-    return np.triu(Lam) + np.triu(Lam, 1).T
+    return _upper_to_symmetric(Lam)
 
 
 def _minv(robot, q) -> np.ndarray:
-    Minv = pin.computeMinverse(robot.model, robot.data, q)
-    return np.triu(Minv) + np.triu(Minv, 1).T
+    # Pinocchio fills the upper triangle (4.x fills both; the copy keeps data untouched)
+    return _upper_to_symmetric(pin.computeMinverse(robot.model, robot.data, q).copy())
 
 
 def task_inertia(robot, q, frame: str = "tip", rcond_min: float = RCOND_MIN) -> np.ndarray:
     """Lambda(q) = (J M^-1 J^T)^-1 of eq. 2.46 at `frame` (6, 6); SingularityError at a singularity."""
     q = robot.check_q(q)
     J = pin.computeFrameJacobian(robot.model, robot.data, q, robot._fid(frame), LWA)
-    return _lambda_from(J, _minv(robot, q), rcond_min, f"q = {np.round(q, 4)}")
+    return _lambda_from(J, _minv(robot, q), rcond_min, q)
 
 
 def task_dynamics(robot, q, qd, frame: str = "tip", g: float = GRAVITY, rcond_min: float = RCOND_MIN) -> TaskDynamics:
@@ -76,16 +89,15 @@ def task_dynamics(robot, q, qd, frame: str = "tip", g: float = GRAVITY, rcond_mi
     qd = robot.check_q(qd, "qd")
     model, data = robot.model, robot.data
     fid = robot._fid(frame)
-    with _Gravity(model, g):
-        pin.computeAllTerms(model, data, q, qd)
-        gq = data.g.copy()
-        b = data.nle - gq
-    M = np.triu(data.M) + np.triu(data.M, 1).T
+    with_gravity(model, g, pin.computeAllTerms, model, data, q, qd)
+    gq = data.g.copy()
+    b = data.nle - gq
+    M = _upper_to_symmetric(data.M.copy())
     pin.updateFramePlacements(model, data)
     J = pin.getFrameJacobian(model, data, fid, LWA)
     Jdot_qd = pin.getFrameJacobianTimeVariation(model, data, fid, LWA) @ qd
     Minv = _minv(robot, q)
-    Lam = _lambda_from(J, Minv, rcond_min, f"q = {np.round(q, 4)}")
+    Lam = _lambda_from(J, Minv, rcond_min, q)
     LJMinv = Lam @ J @ Minv
     mu = LJMinv @ b - Lam @ Jdot_qd
     rho = LJMinv @ gq
