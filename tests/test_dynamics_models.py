@@ -229,3 +229,42 @@ def test_parameter_summary_is_plain_data(robot):
     json.dumps(s)  # serialisable
     assert s["balancer"]["k_N_m"] == robot.balancer.params.k
     assert "[est]" in s["friction"]["source"] and len(s["links"]) == 6
+
+
+def test_mujoco_tendon_between_the_anchors_reproduces_the_balancer(robot):
+    # The MuJoCo plant's recipe: a spatial tendon between sites at the anchors, stiffness k,
+    # springlength L0 - F0/k. Its passive joint force must be -tau_spr (the spring's own torque).
+    mujoco = pytest.importorskip("mujoco")
+    from compliant.robots.dh import dh_transform
+    from compliant.spatial import rot_to_quat
+
+    b = robot.balancer
+    pA, pB = b.anchor_points(robot.dh[1])
+    T = dh_transform(robot.dh[1], 0.0)  # frame 2 in frame 1 at q2 = 0; the world plays frame 1
+    qw = rot_to_quat(T[:3, :3])
+    fmt = lambda v: " ".join(f"{x:.17g}" for x in v)  # noqa: E731
+    xml = f"""<mujoco><option gravity="0 0 0"/><worldbody><site name="A" pos="{fmt(pA)}"/>
+      <body pos="{fmt(T[:3, 3])}" quat="{fmt(qw)}"><joint name="j2" type="hinge" axis="0 0 1"/>
+      <geom type="sphere" size="0.01" mass="1"/><site name="B" pos="{fmt(pB)}"/></body></worldbody>
+      <tendon><spatial stiffness="{b.params.k!r}" springlength="{max(b.params.free_length, 0.0)!r}">
+      <site site="A"/><site site="B"/></spatial></tendon></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    for q2 in np.linspace(-2.3, 2.3, 9):
+        d.qpos[0] = q2
+        mujoco.mj_forward(m, d)
+        assert d.ten_length[0] == pytest.approx(b.length(q2), rel=1e-12)
+        assert d.qfrc_passive[0] == pytest.approx(-b.torque2(q2), rel=1e-9, abs=1e-9)
+
+
+def test_joint_wise_residual_completes_per_joint_damping_and_dry_friction():
+    rng = np.random.default_rng(9)
+    p = NOMINAL_FRICTION
+    coupled = FrictionModel(p)
+    uncoupled = FrictionModel(FrictionParams(p.coulomb, p.static, p.stribeck_velocity, p.stribeck_exponent, p.viscous, 0.0))
+    for _ in range(10):
+        qd = rng.normal(0, 0.2, 6)
+        joint_wise = p.viscous * qd + np.sign(qd) * p.coulomb
+        np.testing.assert_allclose(joint_wise + coupled.joint_wise_residual(qd), coupled(qd), atol=1e-12)
+        np.testing.assert_allclose(uncoupled.joint_wise_residual(qd), uncoupled.stribeck_excess(qd), atol=1e-12)
+        assert np.abs(coupled.joint_wise_residual(qd) - coupled.stribeck_excess(qd))[4] > 1e-3  # coupling terms

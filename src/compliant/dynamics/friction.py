@@ -171,6 +171,18 @@ class FrictionModel:
         w = self.motor_velocity(qd)
         return self._to_joint(self._sign(w) * self._excess(w))
 
+    def joint_wise_residual(self, qd) -> np.ndarray:
+        """What per-joint viscous damping Fv_i qd_i and dry friction Fc_i sign(qd_i) leave out [N m].
+
+        For a plant with joint-wise damping (= Fv) and dry friction (= Fc), such
+        as MuJoCo's `damping` and `frictionloss`: adding this as a joint force
+        gives the full coupled model. With coupling56 = 0 it equals
+        `stribeck_excess(qd)`; otherwise it also holds the wrist coupling terms.
+        """
+        qd = vec(qd, self.n, "qd")
+        p = self.params
+        return self(qd) - p.viscous * qd - self._sign(qd) * p.coulomb
+
     def power(self, qd) -> float:
         """Power dissipated by friction, qd . tau_frc [W] (>= 0)."""
         return float(np.dot(vec(qd, self.n, "qd"), self(qd)))
