@@ -94,6 +94,7 @@ class Robot:
         self.model.armature = self.armature.copy()
         self.frame_ids = _frames_for(self.model, self.n, tool, self.sensor_mount_rad)
         self.data = self.model.createData()
+        self._tril = np.tril_indices(self.n, -1)
         # Extensions set by compliant.dynamics (friction, balancer); None means absent.
         self.friction = None
         self.balancer = None
@@ -266,8 +267,9 @@ class Robot:
     def inertia(self, q) -> np.ndarray:
         """M(q) [kg m^2], symmetric, including armature (eq. 2.44)."""
         q = self.check_q(q)
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, q).copy()  # crba fills the upper triangle only
+        M[self._tril] = M.T[self._tril]
+        return M
 
     def gravload(self, q) -> np.ndarray:
         """g(q) [N m]: joint torques that hold the arm against gravity (eq. 2.45)."""
