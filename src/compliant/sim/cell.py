@@ -1,0 +1,355 @@
+"""The simulated work cell behind the interface a real robot pair has (thesis 4.1).
+
+    cell = Cell(CellConfig(), robot1=rx160(), robot2=rx160l(), seed=0)
+    r = cell.reset()              # home poses, tool out of contact
+    cell.hold_robot2()            # robot 2 holds its home (joint computed torque)
+    while ...:
+        r = cell.read()           # t, encoder q1 / q2, raw F_S_S of robot 1's transducer
+        cell.write(tau1)          # joint torques [N m], clipped to the limits, held (ZOH)
+        cell.step()               # one control period: n physics steps
+    cell.truth()                  # ground truth for tests and metrics only
+
+Controllers see only `read()`: quantized encoder positions (no velocity)
+and the transducer's counts as SI. `truth()` holds what a real cell would
+not tell: true states, contact force on the ball, tip pose, spring
+deflection, plate pose. The plant is built from the Robot objects it is
+given, so `Cell(robot1=perturbed(rx160(), ...))` runs a plant that differs
+from the controller's model.
+
+Timing: the state, the encoder reading and the F/T sample all refer to the
+control instant t = k * control_period_s (MuJoCo's sensors are recomputed
+there with `mj_forward`); the F/T sample then goes through its configured
+latency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .._check import vec
+from ..errors import ConfigError
+from ..robots.model import Robot
+from .config import CellConfig
+from .forces import FrictionCorrection, SpringForce
+from .geometry import home_q1, home_q2
+from .hold import JointHold
+from .scene import PLATE_JOINTS, build_scene
+from .sensors import Encoders, FTSensor
+
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What the controllers get each control period.
+
+    t [s] simulation time; q1, q2 (6,) encoder positions [rad] (q2 None without
+    robot 2); wrench (6,) F_S_S [N, N m] of robot 1's transducer from its
+    counts (bias, tool weight and inertia still in it); raw (6,) counts (or
+    WAGO registers); status: F/T status word (bit i: channel i saturated);
+    seq: control-period counter.
+    """
+
+    t: float
+    q1: np.ndarray
+    q2: np.ndarray | None
+    wrench: np.ndarray
+    raw: np.ndarray
+    status: int
+    seq: int
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth at the control instant (never for controllers), W frame, SI.
+
+    contact_force_W: (3,) force of the plate on the ball [N] (= -f_e at the
+    contact); contact_point_W (3,) or None; X_WE: tip pose (the ball's far
+    point on the tool axis); tool_length [m] = d_e, flange to tip;
+    deflection [m] of the spring; spring_force [N] along the tool axis;
+    F_S_S (6,) the transducer's true wrench (no bias, noise, quantization);
+    X_WP: plate frame (front-face centre) or None.
+    """
+
+    t: float
+    q1: np.ndarray
+    qd1: np.ndarray
+    q2: np.ndarray | None
+    qd2: np.ndarray | None
+    contact_force_W: np.ndarray
+    contact_point_W: np.ndarray | None
+    in_contact: bool
+    X_WE: np.ndarray
+    tool_length: float
+    deflection: float
+    spring_force: float
+    F_S_S: np.ndarray
+    X_WP: np.ndarray | None
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+class Cell:
+    """The two-arm cell: `reset`, `read`, `write`, `step`, `truth` (see the module doc)."""
+
+    def __init__(self, config: CellConfig | None = None, robot1: Robot | None = None, robot2: Robot | None = None, seed: int = 0):
+        from ..robots import rx160, rx160l  # noqa: PLC0415
+
+        self.config = config = CellConfig() if config is None else config
+        if not isinstance(config, CellConfig):
+            raise ConfigError(f"Cell needs a CellConfig, got {type(config).__name__}")
+        self.robot1 = rx160() if robot1 is None else robot1
+        self.robot2 = (rx160l() if robot2 is None else robot2) if config.robot2 else None
+        if self.robot1.tool is None or not self.robot1.tool.spring:
+            raise ConfigError(f"robot1 needs the spring tool with the F/T sensor, got tool {getattr(self.robot1.tool, 'name', None)!r}")
+        self.scene = build_scene(config, self.robot1, self.robot2)
+        self.model = m = self.scene.model
+        self.data = mujoco.MjData(m)
+        self.n_substeps = config.substeps
+        self.period_s = config.control_period_s
+        self._index(m)
+        arms = []
+        if config.friction:
+            for robot, dofs in ((self.robot1, self._v1), (self.robot2, self._v2)):
+                if robot is not None and robot.friction is not None:
+                    arms.append((dofs, robot.friction.params))
+        self._fric = FrictionCorrection(arms, m.nv) if arms else None
+        self._spring = SpringForce(self._q_spring, self._v_spring)
+        seeds = np.random.SeedSequence(int(seed)).spawn(1)
+        self.ft = FTSensor(config.ft, np.random.default_rng(seeds[0]))
+        self.enc1 = Encoders(self.robot1.limits.encoder_res, config.encoder)
+        self.enc2 = Encoders(self.robot2.limits.encoder_res, config.encoder) if self.robot2 is not None else None
+        self._tau_max1 = np.array(self.robot1.limits.tau_max)
+        self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
+        self._hold: JointHold | None = None
+        self._tau2_written = False
+        self.home_q1 = home_q1(config.geometry, self.robot1)
+        self.home_q2 = home_q2(config.geometry, self.robot2) if self.robot2 is not None else None
+        self.reset()
+
+    # ------------------------------------------------------------------ indices
+    def _index(self, m) -> None:
+        def q(name):
+            return int(m.joint(name).qposadr[0])
+
+        def v(name):
+            return int(m.joint(name).dofadr[0])
+
+        self._q1 = np.array([q(f"r1/j{i}") for i in range(1, 7)])
+        self._v1 = np.array([v(f"r1/j{i}") for i in range(1, 7)])
+        self._a1 = np.array([m.actuator(f"r1/m{i}").id for i in range(1, 7)])
+        self._q_spring, self._v_spring = q("r1/spring"), v("r1/spring")
+        if self.config.robot2:
+            self._q2 = np.array([q(f"r2/j{i}") for i in range(1, 7)])
+            self._v2 = np.array([v(f"r2/j{i}") for i in range(1, 7)])
+            self._a2 = np.array([m.actuator(f"r2/m{i}").id for i in range(1, 7)])
+        else:
+            self._q2 = self._v2 = self._a2 = None
+        self._plate_q = np.array([q(f"plate_{n}") for n in PLATE_JOINTS]) if self.config.plate == "held" else None
+        self._plate_v = np.array([v(f"plate_{n}") for n in PLATE_JOINTS]) if self.config.plate == "held" else None
+        self._s_force = int(m.sensor("r1/ft_force").adr[0])
+        if int(m.sensor("r1/ft_torque").adr[0]) != self._s_force + 3:
+            raise ConfigError("internal: the F/T force and torque sensors must be adjacent in sensordata")
+        self._site_tip = m.site("r1/tip").id
+        self._site_flange = m.site("r1/flange").id
+        self._site_plate = m.site("plate_front").id if self.config.plate != "none" else None
+        self._g_ball = m.geom("r1/ball").id
+        self._g_plate = m.geom("plate").id if self.config.plate != "none" else None
+        self._tool_L0 = self.robot1.tool.length(0.0)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, q1=None, q2=None, seed: int | None = None) -> Reading:
+        """Rest at q1, q2 [rad] (default: the homes of `config.geometry`), zero velocity, plate pad at equilibrium."""
+        m, d = self.model, self.data
+        q1 = self.home_q1 if q1 is None else self.robot1.check_q(q1, "q1")
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._q1] = q1
+        if self.robot2 is not None:
+            q2 = self.home_q2 if q2 is None else self.robot2.check_q(q2, "q2")
+            d.qpos[self._q2] = q2
+        elif q2 is not None:
+            raise ConfigError("reset(q2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")
+        if self._plate_q is not None:
+            k = m.jnt_stiffness[[m.joint(f"plate_{n}").id for n in PLATE_JOINTS]]
+            for _ in range(6):  # static equilibrium of the pad under the plate's weight
+                mujoco.mj_forward(m, d)
+                d.qpos[self._plate_q] = -d.qfrc_bias[self._plate_v] / k
+        # The drives start out holding the arms with the plant model's static torques.
+        d.ctrl[self._a1] = self.static_torque(1, q1)
+        if self.robot2 is not None:
+            d.ctrl[self._a2] = self.static_torque(2, q2)
+        mujoco.mj_forward(m, d)
+        if seed is not None:
+            self.ft.rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
+        self.ft.reset()
+        self._seq = 0
+        self._tau2_written = False
+        self.counters = {
+            "physics_steps": 0,
+            "control_steps": 0,
+            "contact_steps": 0,
+            "ft_saturated": 0,
+            "tau1_saturated": np.zeros(6, dtype=np.int64),
+            "tau2_saturated": np.zeros(6, dtype=np.int64),
+        }
+        self._warn0 = self._warning_counts()
+        if self._hold is not None:
+            self._hold.reset(self.home_q2 if q2 is None else q2)
+        self._reading = self._sample()
+        return self._reading
+
+    # ------------------------------------------------------------------ interface
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    def read(self) -> Reading:
+        """The newest reading (taken at the end of the last `step` or at `reset`)."""
+        return self._reading
+
+    def write(self, tau1, tau2=None) -> None:
+        """Joint torques [N m] for the next control period (zero-order hold), clipped to +-tau_max."""
+        tau1 = vec(tau1, 6, "tau1")
+        self.data.ctrl[self._a1] = self._clip(tau1, self._tau_max1, "tau1_saturated")
+        if tau2 is not None:
+            if self.robot2 is None:
+                raise ConfigError("write(tau2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")
+            tau2 = vec(tau2, 6, "tau2")
+            self.data.ctrl[self._a2] = self._clip(tau2, self._tau_max2, "tau2_saturated")
+            self._tau2_written = True
+
+    def _clip(self, tau, tau_max, key):
+        if not self.config.torque_limits:
+            return tau
+        c = np.minimum(np.maximum(tau, -tau_max), tau_max)
+        if (c != tau).any():
+            self.counters[key] += c != tau
+        return c
+
+    def hold_robot2(self, q_ref=None, on: bool = True) -> None:
+        """Let robot 2 hold q_ref [rad] (default its home) whenever no tau2 is written (`JointHold`)."""
+        if self.robot2 is None:
+            raise ConfigError("hold_robot2: the cell has no robot 2 (CellConfig.robot2 = False)")
+        self._hold = None
+        if on:
+            self._hold = self._joint_hold(2, self.home_q2 if q_ref is None else q_ref)
+
+    def static_torque(self, which: int, q) -> np.ndarray:
+        """g(q) + tau_spr(q) [N m] of robot `which` (1 or 2) from the plant's Robot objects, robot 2 with the held plate's load."""
+        if which not in (1, 2) or (which == 2 and self.robot2 is None):
+            raise ConfigError(f"static_torque: robot must be 1{' or 2' if self.robot2 is not None else ''}, got {which!r}")
+        return self._joint_hold(which, q).static_torque(q)
+
+    def _joint_hold(self, which: int, q_ref) -> JointHold:
+        """JointHold of robot 1 or 2 with the config's gains and effects; robot 2 carries the held plate."""
+        c, g = self.config, self.config.geometry
+        robot = self.robot1 if which == 1 else self.robot2
+        load_m, load_c = 0.0, None
+        if which == 2 and c.plate == "held":
+            X_F_pad = np.linalg.inv(robot.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
+            load_m = g.plate.mass_kg
+            load_c = (X_F_pad @ np.r_[g.plate.body_from_back().com, 1.0])[:3]
+        return JointHold(robot, q_ref, c.hold_kp, c.hold_kd, c.control_period_s, load_m, load_c, gravity=c.gravity, balancer=c.balancer)
+
+    def step(self) -> Reading:
+        """Advance one control period (n physics steps, torques held); return the new reading."""
+        m, d = self.model, self.data
+        if self._hold is not None and not self._tau2_written:
+            tau2 = self._hold(self._reading.q2)
+            d.ctrl[self._a2] = self._clip(tau2, self._tau_max2, "tau2_saturated")
+        fric, spring = self._fric, self._spring
+        contacts = 0
+        for _ in range(self.n_substeps):
+            if fric is not None:
+                fric.apply(d.qvel, d.qfrc_applied)
+            spring.apply(d.qpos, d.qfrc_applied)
+            mujoco.mj_step(m, d)
+            contacts += d.ncon > 0
+        mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
+        cnt = self.counters
+        cnt["physics_steps"] += self.n_substeps
+        cnt["control_steps"] += 1
+        cnt["contact_steps"] += contacts
+        self._tau2_written = False
+        self._seq += 1
+        self._reading = self._sample()
+        if self._reading.status:
+            cnt["ft_saturated"] += 1
+        return self._reading
+
+    def _sample(self) -> Reading:
+        d = self.data
+        q1 = self.enc1.read(d.qpos[self._q1])
+        q2 = self.enc2.read(d.qpos[self._q2]) if self.enc2 is not None else None
+        s = self.ft.sample(self._F_S_S())
+        q1.setflags(write=False)
+        if q2 is not None:
+            q2.setflags(write=False)
+        return Reading(float(d.time), q1, q2, s.wrench, s.raw, s.status, self._seq)
+
+    def _F_S_S(self) -> np.ndarray:
+        """The wrench the tool exerts on the transducer, in S (ATI convention).
+
+        MuJoCo's force/torque sensors give the wrench the parent (link 6 side)
+        exerts on the sensor body's subtree (the tool), at the site, in the
+        site frame; the tool exerts the opposite on the transducer.
+        """
+        a = self._s_force
+        return -self.data.sensordata[a : a + 6]  # force and torque sensors are adjacent (checked in _index)
+
+    # ------------------------------------------------------------------ ground truth
+    def truth(self) -> Truth:
+        m, d = self.model, self.data
+        f_W, p_W, touching = np.zeros(3), None, False
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom[0]), int(c.geom[1])
+            if {g1, g2} != {self._g_ball, self._g_plate}:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            f = c.frame.reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
+            f_W += f if g2 == self._g_ball else -f
+            p_W, touching = np.array(c.pos), True
+        x = float(d.qpos[self._q_spring])
+        X_WE = np.eye(4)
+        X_WE[:3, :3] = d.site_xmat[self._site_tip].reshape(3, 3)
+        X_WE[:3, 3] = d.site_xpos[self._site_tip]
+        X_WP = None
+        if self._site_plate is not None:
+            X_WP = np.eye(4)
+            X_WP[:3, :3] = d.site_xmat[self._site_plate].reshape(3, 3)
+            X_WP[:3, 3] = d.site_xpos[self._site_plate]
+        r2 = self.robot2 is not None
+        return Truth(
+            t=float(d.time),
+            q1=_frozen(d.qpos[self._q1]),
+            qd1=_frozen(d.qvel[self._v1]),
+            q2=_frozen(d.qpos[self._q2]) if r2 else None,
+            qd2=_frozen(d.qvel[self._v2]) if r2 else None,
+            contact_force_W=_frozen(f_W),
+            contact_point_W=None if p_W is None else _frozen(p_W),
+            in_contact=touching,
+            X_WE=_frozen(X_WE),
+            tool_length=self._tool_L0 - x,
+            deflection=x,
+            spring_force=self._spring.force(x),
+            F_S_S=_frozen(self._F_S_S()),
+            X_WP=None if X_WP is None else _frozen(X_WP),
+        )
+
+    # ------------------------------------------------------------------ diagnostics
+    def _warning_counts(self) -> np.ndarray:
+        return np.array([w.number for w in self.data.warning])
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised since the last reset, by name (empty: none)."""
+        n = self._warning_counts() - self._warn0
+        names = [mujoco.mjtWarning(i).name for i in range(len(n))]
+        return {name: int(k) for name, k in zip(names, n) if k}

@@ -1,0 +1,286 @@
+"""MuJoCo scene generated from the robot descriptions (design principle 6: one description, placed twice).
+
+`arm_spec(robot, ...)` builds one arm as an `mujoco.MjSpec` from the same
+`Robot` object the controller's Pinocchio model is built from: DH placements
+(body i frame = DH frame i, hinge about its z), link inertials (fullinertia),
+armature, joint ranges, torque-limited motors, friction and the joint-2
+balancer. `build_scene(config, robot1, robot2)` attaches it twice with name
+prefixes ("r1/", "r2/"), RX160 at `robot1.X_WB`, RX160L at `robot2.X_WB`, and
+adds the plate.
+
+Friction (thesis 2.3.1.3, `compliant.dynamics.friction`, drive-train
+velocities w = K qd with w6 = qd6 + c56 qd5): joints 1-5 carry their own
+drive train (joint `damping` = viscous, `frictionloss` = static level Fs);
+the sixth drive train is a fixed tendon q6 + c56 q5 with the same two
+attributes, so the coupling is exact and implicit. The Stribeck drop from
+Fs to the Coulomb level Fc while sliding is the plant's explicit correction
+(`forces.py`). The dry-friction constraints use solref time constant
+2 * timestep (the stiffest MuJoCo allows), so stiction holds within a few
+steps and sliding friction saturates at Fs already at low speed. Balancer: a spatial tendon between sites A (link 1) and B
+(link 2) from `robot.balancer.anchor_points()`, stiffness k, spring length
+L0 - F0/k, so its tension is F0 + k (L - L0) as in `compliant.dynamics.balancer`.
+
+Contacts: only the ball of robot 1 and the plate touch (an explicit contact
+pair; every geom has contype = conaffinity = 0), with solref time constant
+`config.contact_timeconst` (>= 2 timesteps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..errors import ConfigError
+from ..robots.dh import dh_transform
+from ..robots.model import Robot
+from ..robots.tools import ATI_DELTA_HEIGHT, ATI_DELTA_RADIUS
+from .config import CellConfig
+from .geometry import transform
+from .inertia import Body, combine, full_inertia
+from .plate import PlateModel
+from .tool import SpringTable, split_tool
+
+ARM_RGBA = {"r1": (0.85, 0.55, 0.15, 1.0), "r2": (0.25, 0.45, 0.8, 1.0)}
+LINK_RADIUS = (0.11, 0.10, 0.08, 0.07, 0.05, 0.04)  # visual capsules [m]
+PLATE_JOINTS = ("x", "y", "z", "rx", "ry", "rz")
+
+
+def _poly(c: float) -> list[float]:
+    """MuJoCo 4 stiffness / damping attributes are polynomial coefficients; we set the linear one."""
+    return [float(c), 0.0, 0.0]
+
+
+def _quat(R) -> np.ndarray:
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
+    return q
+
+
+def _set_pose(obj, T) -> None:
+    obj.pos = np.asarray(T[:3, 3], float)
+    obj.quat = _quat(T[:3, :3])
+
+
+def _set_inertial(body, b: Body) -> None:
+    body.explicitinertial = True
+    body.mass = float(b.mass)
+    body.ipos = np.asarray(b.com, float)
+    body.fullinertia = full_inertia(b.I)
+
+
+def _visual(body, **kw):
+    g = body.add_geom(**kw)
+    g.contype = 0
+    g.conaffinity = 0
+    g.group = 1
+    g.mass = 0.0
+    return g
+
+
+def _link6_inertial(robot: Robot, extra: Body | None) -> Body:
+    L = robot.links[5]
+    b = Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float))
+    return combine(b, extra) if extra is not None and extra.mass > 0 else b
+
+
+def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
+    """One arm with its tool as an MjSpec (names without prefix; `build_scene` adds "r1/" or "r2/").
+
+    tag "r1": the spring tool with the F/T sensor (robot 1); "r2": a rigid tool (robot 2's gripper).
+    """
+    if robot.dh is None or robot.links is None:
+        raise ConfigError(f"{robot.name}: the simulated cell needs a DH robot with link inertials (Robot.from_dh)")
+    if robot.n != 6:
+        raise ConfigError(f"{robot.name}: the simulated cell supports 6-axis arms, got n = {robot.n}")
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    rgba = ARM_RGBA.get(tag, (0.6, 0.6, 0.6, 1.0))
+    base = spec.worldbody.add_body(name="base")
+    _visual(base, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.2, 0.1, 0], pos=[0, 0, 0.1], rgba=rgba)
+    lim = robot.limits
+    fr = robot.friction.params if (config.friction and robot.friction is not None) else None
+    c56 = fr.coupling56 if fr is not None else 0.0
+    parent = base
+    bodies = []
+    for i, row in enumerate(robot.dh):
+        b = parent.add_body(name=f"link{i + 1}")
+        _set_pose(b, dh_transform(row, 0.0))
+        j = b.add_joint(name=f"j{i + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1])
+        j.range = [float(lim.lower[i]), float(lim.upper[i])]
+        j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        j.armature = float(robot.armature[i])
+        if fr is not None and not (i == 5 and c56 != 0.0):
+            j.damping = _poly(fr.viscous[i])
+            j.frictionloss = float(fr.static[i])
+            j.solref_friction = [2.0 * config.timestep_s, 1.0]
+        if i < 5:
+            L = robot.links[i]
+            _set_inertial(b, Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float)))
+            p_next = dh_transform(robot.dh[i + 1], 0.0)[:3, 3]
+            if np.linalg.norm(p_next) > 1e-6:
+                _visual(b, type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=np.r_[np.zeros(3), p_next], size=[LINK_RADIUS[i], 0, 0], rgba=rgba)
+            else:
+                _visual(b, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LINK_RADIUS[i], 0, 0], rgba=rgba)
+        a = spec.add_actuator(name=f"m{i + 1}", target=f"j{i + 1}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        a.set_to_motor()
+        if config.torque_limits:
+            a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.ctrlrange = [-float(lim.tau_max[i]), float(lim.tau_max[i])]
+        bodies.append(b)
+        parent = b
+    link6 = bodies[5]
+    link6.add_site(name="flange")
+    if fr is not None and c56 != 0.0:
+        t = spec.add_tendon(name="drive6")
+        t.wrap_joint("j5", float(c56))
+        t.wrap_joint("j6", 1.0)
+        t.damping = _poly(fr.viscous[5])
+        t.frictionloss = float(fr.static[5])
+        t.solref_friction = [2.0 * config.timestep_s, 1.0]
+    if config.balancer and robot.balancer is not None:
+        _add_balancer(spec, robot, bodies)
+    if tag == "r1" and robot.tool is not None and robot.tool.spring:
+        _add_spring_tool(spec, robot, link6, config)
+    else:
+        _add_rigid_tool(robot, link6, rgba)
+    return spec
+
+
+def _add_balancer(spec, robot: Robot, bodies) -> None:
+    p = robot.balancer.params
+    if p.k <= 0:
+        raise ConfigError(f"{robot.name}: balancer stiffness k must be > 0 N/m for the MuJoCo tendon, got {p.k}")
+    pA, pB = robot.balancer.anchor_points(robot.dh[1])
+    bodies[0].add_site(name="bal_A", pos=pA, size=[0.01, 0, 0])
+    bodies[1].add_site(name="bal_B", pos=pB, size=[0.01, 0, 0])
+    t = spec.add_tendon(name="balancer")
+    t.wrap_site("bal_A")
+    t.wrap_site("bal_B")
+    t.stiffness = _poly(p.k)
+    Ls = float(p.free_length)
+    t.springlength = [Ls, Ls]
+    t.width = 0.01
+
+
+def _add_rigid_tool(robot: Robot, link6, rgba) -> None:
+    tool = robot.tool
+    _set_inertial(link6, _link6_inertial(robot, None))
+    g = link6.add_body(name="tool")
+    if tool is not None and tool.mass > 0:
+        _set_inertial(g, Body(tool.mass, np.asarray(tool.com_F, float), np.asarray(tool.inertia_com, float)))
+    L = tool.length(0.0) if tool is not None else 0.0
+    if L > 0:
+        _visual(g, type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.04, 0.03, 0.5 * L], pos=[0, 0, 0.5 * L], rgba=rgba)
+    g.add_site(name="tip", pos=[0, 0, L])
+
+
+def _add_spring_tool(spec, robot: Robot, link6, config: CellConfig) -> None:
+    tool, model = robot.tool, config.tool
+    parts = split_tool(tool, model)
+    _set_inertial(link6, _link6_inertial(robot, parts.flange_part))
+    c, s = np.cos(robot.sensor_mount_rad), np.sin(robot.sensor_mount_rad)
+    X_FS = transform(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]), (0.0, 0.0, tool.sensor_height))
+    X_SF = np.linalg.inv(X_FS)
+    ft = link6.add_body(name="ft")
+    _set_pose(ft, X_FS)
+    _set_inertial(ft, parts.tool_body.moved(X_SF))
+    ft.add_site(name="ft", size=[0.01, 0, 0])
+    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[ATI_DELTA_RADIUS, 0.5 * ATI_DELTA_HEIGHT, 0], pos=[0, 0, -0.5 * tool.sensor_height], rgba=(0.7, 0.7, 0.7, 1))
+    L0 = parts.tip_F[2] - tool.sensor_height
+    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.5 * (L0 - 0.04), 0], pos=[0, 0, 0.5 * (L0 - 0.04)], rgba=(0.3, 0.3, 0.3, 1))
+    pl = ft.add_body(name="plunger")
+    _set_inertial(pl, parts.plunger.moved(X_SF))
+    travel = SpringTable().travel
+    j = pl.add_joint(name="spring", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, -1])
+    j.range = [0.0, travel]
+    j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    j.damping = _poly(model.damping_nspm)
+    j.solref_limit = [config.contact_timeconst, 1.0]
+    ball = pl.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[model.ball_radius_m, 0, 0])
+    ball.pos = (X_SF @ np.r_[parts.ball_center_F, 1.0])[:3]
+    ball.contype = 0
+    ball.conaffinity = 0
+    ball.mass = 0.0
+    ball.rgba = [0.9, 0.9, 0.95, 1]
+    pl.add_site(name="tip", pos=(X_SF @ np.r_[parts.tip_F, 1.0])[:3])
+    for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, "ft_force"), (mujoco.mjtSensor.mjSENS_TORQUE, "ft_torque")):
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
+
+
+def _add_plate(spec, parent, X_parent_pad, plate: PlateModel, joints, stiffness=None, damping=None):
+    body = parent.add_body(name="plate")
+    _set_pose(body, X_parent_pad)
+    inert = plate.body_from_back()
+    _set_inertial(body, inert)
+    if joints:
+        axes = np.eye(3)
+        for k, name in enumerate(PLATE_JOINTS):
+            kind = mujoco.mjtJoint.mjJNT_SLIDE if k < 3 else mujoco.mjtJoint.mjJNT_HINGE
+            j = body.add_joint(name=f"plate_{name}", type=kind, axis=axes[k % 3])
+            j.stiffness = _poly(stiffness[k])
+            j.damping = _poly(damping[k])
+    g = body.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_BOX, size=plate.half_sizes, pos=inert.com)
+    g.contype = 0
+    g.conaffinity = 0
+    g.mass = 0.0
+    g.rgba = [0.75, 0.6, 0.4, 1]
+    body.add_site(name="plate_front", pos=[0, -plate.thickness_m, 0])
+    body.add_site(name="plate_pad")
+    return body
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """The compiled scene and the spec it came from."""
+
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+
+
+def build_scene(config: CellConfig, robot1: Robot, robot2: Robot | None = None) -> SceneSpec:
+    """Compile the cell: robot 1 ("r1/"), robot 2 ("r2/") if configured, the plate, the contact pair."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "compliant_cell"
+    spec.compiler.degree = False
+    spec.option.timestep = config.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, -9.81 if config.gravity else 0.0]
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.worldbody.add_light(pos=[1.2, -1.0, 4.0], dir=[0, 0.2, -1])
+    _visual(spec.worldbody, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[4, 4, 0.05], pos=[1.2, 0.3, 0], rgba=(0.9, 0.9, 0.9, 1))
+    arms = [("r1", robot1)]
+    if config.robot2:
+        if robot2 is None:
+            raise ConfigError("CellConfig.robot2 = True needs a robot2 (e.g. compliant.robots.rx160l())")
+        arms.append(("r2", robot2))
+    for tag, robot in arms:
+        frame = spec.worldbody.add_frame()
+        _set_pose(frame, robot.X_WB)
+        spec.attach(arm_spec(robot, config, tag), prefix=f"{tag}/", frame=frame)
+    geom = config.geometry
+    if config.plate == "held":
+        stiff = geom.pad.stiffness()
+        damp = geom.pad.damping(geom.plate.body_from_back())
+        tool_len = robot2.tool.length(0.0) if robot2.tool is not None else 0.0
+        X_tool_pad = transform(p=(0.0, 0.0, tool_len)) @ np.linalg.inv(geom.X_pad_G())
+        _add_plate(spec, spec.body("r2/tool"), X_tool_pad, geom.plate, True, stiff, damp)
+    elif config.plate == "fixed":
+        _add_plate(spec, spec.worldbody, geom.X_WP() @ geom.X_P_pad(), geom.plate, False)
+    if config.plate != "none" and spec.geom("r1/ball") is not None:
+        tc, zeta = config.contact_timeconst, config.contact_dampratio
+        fs, ft_, fr_ = config.tool.friction
+        spec.add_pair(
+            name="ball_plate",
+            geomname1="r1/ball",
+            geomname2="plate",
+            condim=3,
+            friction=[fs, fs, ft_, fr_, fr_],
+            solref=[tc, zeta],
+        )
+    try:
+        model = spec.compile()
+    except ValueError as e:  # MuJoCo compile errors
+        raise ConfigError(f"the cell's MJCF does not compile: {e}") from e
+    return SceneSpec(spec, model)
