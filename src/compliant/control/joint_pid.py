@@ -1,0 +1,59 @@
+"""Joint-space PID motion control, eq. 3.1 (Fig. 3.5).
+
+    tau = K_P (q_d - q) + K_D (qd_d - qd) + K_I int (q_d - q) dt  [+ h_hat]
+
+The bare law of eq. 3.1 has no model term; `compensation` adds h_hat (for
+example `Compensation.gravity_only(robot)`, the usual PD + gravity). The
+integral is the rectangle rule with the control period and is clamped to
+``|i_q| <= i_limit`` (anti-windup).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from .base import ControllerState, check_period, reset_state
+from .compensation import Compensation
+from .gains import PIDGains
+from .terms import ModelTerms
+
+
+def integrate(i, dt: float, err, limit) -> None:
+    """i += dt * err, clamped to +-limit, in place."""
+    i += dt * err
+    np.clip(i, -limit, limit, out=i)
+
+
+class JointPID:
+    """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
+
+    def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
+                 period_s: float = 0.004):
+        self.robot = robot
+        self.n = robot.n
+        if isinstance(gains, dict):
+            gains = PIDGains.from_dict(gains, n=self.n, owner="joint PID gains")
+        if not isinstance(gains, PIDGains) or gains.n != self.n:
+            raise ConfigError(f"joint PID needs PIDGains with n = {self.n}, got {gains!r}")
+        self.gains = gains
+        self.comp = Compensation.none(robot) if compensation is None else compensation
+        self.terms = ModelTerms(robot, "tip", spring_tool=False) if self.comp.terms_on else None
+        self.period_s = check_period(period_s)
+        self.state = ControllerState.zeros(self.n)
+
+    def reset(self, state: ControllerState | None = None) -> None:
+        self.state = reset_state(self.n, state)
+
+    def step(self, m, r) -> np.ndarray:
+        if r.q is None:
+            raise ConfigError("JointPID needs a joint reference (Reference.joint(q, qd, qdd))")
+        g, s = self.gains, self.state
+        e = r.q - m.q
+        integrate(s.i_q, self.period_s, e, g.i_limit)
+        s.k += 1
+        tau = g.kp * e + g.kd * (r.qd - m.qd) + g.ki * s.i_q
+        if self.terms is not None:
+            T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+            tau += self.comp.torque(T, m.f_e)
+        return tau

@@ -1,0 +1,119 @@
+"""Per-cycle model quantities of the controller's robot model, from one Pinocchio pass.
+
+`ModelTerms.update(q, qd, f_e)` runs ``pin.computeAllTerms`` once (M, C qd + g,
+g, joint Jacobians and the joint accelerations at qdd = 0), then reads the
+tip frame's pose, geometric Jacobian J (LOCAL_WORLD_ALIGNED: linear rows
+first, in W, at the tip origin) and the classical acceleration ``J_dot qd``
+(eq. 2.38). It owns its own `pin.Data`, so it never disturbs `robot.data`.
+
+Spring tool (eq. 2.27, corrected): with `spring_tool=True` the tip frame is
+moved to ``d_e(f)`` along the flange z axis before the tip quantities are
+read, where f = z_F . f_e[:3] is the axial force the tool transmits
+(compressive when the tip pushes along its own axis). This changes the tip
+frame of `robot.model`, as `Robot.set_tool_force` does everywhere.
+
+`solve_J(b)` returns J^-1 b by LU (LAPACK dgesv, ~1 us); near a kinematic
+singularity (smallest LU pivot below `sing_tol` times the largest, or an exactly
+singular J) it falls back to the damped least-squares solution
+``J^T (J J^T + lambda^2 I)^-1 b`` and sets `singular = True` for this cycle.
+It is a guard, not a singularity-robust control scheme.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import blas, lapack
+
+from ..errors import ConfigError
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_dgesv = lapack.dgesv
+_dposv = lapack.dposv
+_dsymv = blas.dsymv
+
+
+class ModelTerms:
+    """M, h = C qd + g, g, J, J_dot qd, pose and twist of one frame, updated once per cycle.
+
+    Attributes after `update` (do not modify; they are overwritten next cycle):
+      M (n, n) joint inertia [kg m^2] (upper triangle authoritative, see `M_times`)
+      h (n,) C(q, qd) qd + g(q) [N m];  g (n,) gravity torques [N m]
+      J (6, n) geometric Jacobian of the frame origin, in W
+      Jdqd (6,) classical acceleration J_dot qd [m/s^2, rad/s^2], in W
+      p (3,) [m], R (3, 3): pose of the frame in W;  V (6,) = J qd, twist in W
+      q, qd: the joint state of this update; singular: last solve_J used the DLS fallback
+    """
+
+    def __init__(self, robot, frame: str = "tip", spring_tool: bool | None = None,
+                 sing_tol: float = 1e-5, dls_damping: float = 1e-2):
+        if frame not in robot.frame_ids:
+            raise ConfigError(f"unknown frame {frame!r}; valid frames: {sorted(robot.frame_ids)}")
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.fid = robot.frame_ids[frame]
+        self.frame = frame
+        self.n = robot.n
+        tool = robot.tool
+        has_spring = tool is not None and getattr(tool, "spring", False) and frame == "tip"
+        if spring_tool is None:
+            spring_tool = has_spring
+        if spring_tool and not has_spring:
+            raise ConfigError(f"spring_tool=True needs a spring tool on the 'tip' frame; {robot.name} has "
+                              f"tool {getattr(tool, 'name', None)!r} and frame {frame!r}")
+        self.spring_tool = bool(spring_tool)
+        if not (0 <= sing_tol < 1):
+            raise ConfigError(f"sing_tol must be in [0, 1), got {sing_tol}")
+        if not dls_damping > 0:
+            raise ConfigError(f"dls_damping must be > 0 [m], got {dls_damping}")
+        self.sing_tol = float(sing_tol)
+        self._lam2 = float(dls_damping) ** 2
+        self.singular = False
+        z6, zn = np.zeros(6), np.zeros(self.n)
+        self.update(zn, zn, z6)
+
+    def update(self, q, qd, f_e=None) -> "ModelTerms":
+        """Recompute every term at (q, qd); `f_e` (6,) sets the spring-tool length if enabled."""
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, qd)
+        if self.spring_tool and f_e is not None:
+            z = data.oMi[self.n].rotation[:, 2]
+            self.robot.set_tool_force(float(z[0] * f_e[0] + z[1] * f_e[1] + z[2] * f_e[2]))
+        oMf = pin.updateFramePlacement(model, data, self.fid)
+        self.p = oMf.translation
+        self.R = oMf.rotation
+        self.J = J = pin.getFrameJacobian(model, data, self.fid, LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, self.fid, LWA)
+        self.Jdqd = acc.vector  # linear first
+        self.M = data.M
+        self.h = data.nle
+        self.g = data.g
+        self.q = q
+        self.qd = qd
+        self.V = J @ qd
+        return self
+
+    def M_times(self, y, add=None) -> np.ndarray:
+        """M y (+ add) from the upper triangle of M (BLAS dsymv), (n,)."""
+        if add is None:
+            return _dsymv(1.0, self.M, y)
+        return _dsymv(1.0, self.M, y, 1.0, add)
+
+    def solve_J(self, b) -> np.ndarray:
+        """J^-1 b (6,), LU with a damped least-squares fallback near singularities."""
+        lu, _, x, info = _dgesv(self.J, b)
+        if info == 0:
+            d = lu.diagonal().tolist()
+            amin = min(abs(d[0]), abs(d[1]), abs(d[2]), abs(d[3]), abs(d[4]), abs(d[5])) if len(d) == 6 else \
+                min(abs(v) for v in d)
+            amax = max(abs(v) for v in d)
+            if amin > self.sing_tol * amax:
+                self.singular = False
+                return x.ravel() if x.ndim > 1 else x
+        self.singular = True
+        J = self.J
+        A = J @ J.T
+        A[np.diag_indices_from(A)] += self._lam2
+        _, y, info = _dposv(A, b)
+        return J.T @ (y.ravel() if y.ndim > 1 else y)
