@@ -36,6 +36,7 @@ from .config import CellConfig
 from .forces import FrictionCorrection, SpringForce
 from .geometry import home_q1, home_q2
 from .hold import JointHold
+from .inertia import Body
 from .scene import PLATE_JOINTS, build_scene
 from .sensors import Encoders, FTSensor
 
@@ -128,6 +129,7 @@ class Cell:
         self._tau_max1 = np.array(self.robot1.limits.tau_max)
         self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
         self._hold: JointHold | None = None
+        self._holds: dict = {}
         self._tau2_written = False
         self.home_q1 = home_q1(config.geometry, self.robot1)
         self.home_q2 = home_q2(config.geometry, self.robot2) if self.robot2 is not None else None
@@ -244,18 +246,25 @@ class Cell:
         """g(q) + tau_spr(q) [N m] of robot `which` (1 or 2) from the plant's Robot objects, robot 2 with the held plate's load."""
         if which not in (1, 2) or (which == 2 and self.robot2 is None):
             raise ConfigError(f"static_torque: robot must be 1{' or 2' if self.robot2 is not None else ''}, got {which!r}")
-        return self._joint_hold(which, q).static_torque(q)
+        return self._static_model(which).static_torque(q)
 
     def _joint_hold(self, which: int, q_ref) -> JointHold:
-        """JointHold of robot 1 or 2 with the config's gains and effects; robot 2 carries the held plate."""
-        c, g = self.config, self.config.geometry
+        """A new JointHold of robot 1 or 2 with the config's gains and effects; robot 2 carries the held plate."""
+        c = self.config
         robot = self.robot1 if which == 1 else self.robot2
-        load_m, load_c = 0.0, None
-        if which == 2 and c.plate == "held":
-            X_F_pad = np.linalg.inv(robot.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
-            load_m = g.plate.mass_kg
-            load_c = (X_F_pad @ np.r_[g.plate.body_from_back().com, 1.0])[:3]
-        return JointHold(robot, q_ref, c.hold_kp, c.hold_kd, c.control_period_s, load_m, load_c, gravity=c.gravity, balancer=c.balancer)
+        load = self.plate_load_F() if which == 2 and c.plate == "held" else None
+        return JointHold(robot, q_ref, c.hold_kp, c.hold_kd, c.control_period_s, load, gravity=c.gravity, balancer=c.balancer)
+
+    def _static_model(self, which: int) -> JointHold:
+        if which not in self._holds:
+            self._holds[which] = self._joint_hold(which, self.home_q1 if which == 1 else self.home_q2)
+        return self._holds[which]
+
+    def plate_load_F(self) -> Body:
+        """The held plate's inertial in robot 2's flange frame at the designed grip (no pad deflection)."""
+        g = self.config.geometry
+        X_F_pad = np.linalg.inv(self.robot2.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
+        return g.plate.body_from_back().moved(X_F_pad)
 
     def step(self) -> Reading:
         """Advance one control period (n physics steps, torques held); return the new reading."""

@@ -74,7 +74,8 @@ class CellConfig:
         tc = self.contact_timeconst_s
         if tc is not None and not (np.isfinite(tc) and tc >= 2 * dt - 1e-12):
             raise ConfigError(
-                f"CellConfig.contact_timeconst_s = {tc!r} is invalid; valid: None or a number >= 2 * timestep_s = {2 * dt} s (MuJoCo stability)"
+                f"CellConfig.contact_timeconst_s = {tc!r} is invalid; "
+                f"valid: None or a number >= 2 * timestep_s = {2 * dt} s (MuJoCo stability)"
             )
         if not (np.isfinite(self.contact_dampratio) and self.contact_dampratio > 0):
             raise ConfigError(f"CellConfig.contact_dampratio = {self.contact_dampratio!r} is invalid; valid: a number > 0")

@@ -27,9 +27,9 @@ Choices (errata "Open choices"; all documented defaults):
 - Home of robot 1: the tip `standoff_m` in front of the work point, out of
   contact.
 
-IK: `solve_ik` uses the closed-form `robot.ikine` when `compliant.robots.ik`
-is available and refines / falls back with damped least squares on
-`robot.fkine` / `robot.jacob0`.
+IK: `solve_ik` uses the closed-form `robot.ikine` (nearest branch to the
+seed; `compliant.robots.ik`) and refines it, or falls back to, damped least
+squares on `robot.fkine` / `robot.jacob0`.
 """
 
 from __future__ import annotations
@@ -202,15 +202,9 @@ def solve_ik(robot: Robot, X_WF, q_near, tol: float = 1e-8) -> np.ndarray:
     q_near = robot.check_q(q_near, "q_near")
     start = q_near
     try:
-        L = robot.tool_length
-        q_cf = robot.ikine(X_WF @ transform(p=(0.0, 0.0, L)), q_near=q_near)
-        start = np.asarray(getattr(q_cf, "q", q_cf), dtype=float).reshape(-1)
-        if start.shape != (robot.n,):
-            start = q_near
-    except (ImportError, AttributeError, NotImplementedError):
-        pass
-    except UnreachableError:
-        raise
+        start = np.asarray(robot.ikine(X_WF, q_near=q_near, frame="flange"), dtype=float).reshape(-1)
+    except (ImportError, AttributeError, NotImplementedError, ConfigError):
+        start = q_near  # no closed form for this robot (or not installed): DLS from q_near
     q, err = dls_ik(robot, X_WF, start)
     if err > tol:
         q, err = dls_ik(robot, X_WF, q_near, iters=400)

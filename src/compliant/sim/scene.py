@@ -47,9 +47,12 @@ LINK_RADIUS = (0.11, 0.10, 0.08, 0.07, 0.05, 0.04)  # visual capsules [m]
 PLATE_JOINTS = ("x", "y", "z", "rx", "ry", "rz")
 
 
-def _poly(c: float) -> list[float]:
-    """MuJoCo 4 stiffness / damping attributes are polynomial coefficients; we set the linear one."""
-    return [float(c), 0.0, 0.0]
+def _poly(c: float):
+    """MuJoCo 4 stiffness / damping attributes are polynomial coefficients (we set the linear one); 3.x takes a float."""
+    return [float(c), 0.0, 0.0] if _POLY else float(c)
+
+
+_POLY = np.ndim(mujoco.MjSpec().worldbody.add_body().add_joint().damping) > 0
 
 
 def _quat(R) -> np.ndarray:
@@ -187,9 +190,11 @@ def _add_spring_tool(spec, robot: Robot, link6, config: CellConfig) -> None:
     _set_pose(ft, X_FS)
     _set_inertial(ft, parts.tool_body.moved(X_SF))
     ft.add_site(name="ft", size=[0.01, 0, 0])
-    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[ATI_DELTA_RADIUS, 0.5 * ATI_DELTA_HEIGHT, 0], pos=[0, 0, -0.5 * tool.sensor_height], rgba=(0.7, 0.7, 0.7, 1))
+    grey, dark = (0.7, 0.7, 0.7, 1), (0.3, 0.3, 0.3, 1)
+    cyl = mujoco.mjtGeom.mjGEOM_CYLINDER
+    _visual(ft, type=cyl, size=[ATI_DELTA_RADIUS, 0.5 * ATI_DELTA_HEIGHT, 0], pos=[0, 0, -0.5 * tool.sensor_height], rgba=grey)
     L0 = parts.tip_F[2] - tool.sensor_height
-    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.5 * (L0 - 0.04), 0], pos=[0, 0, 0.5 * (L0 - 0.04)], rgba=(0.3, 0.3, 0.3, 1))
+    _visual(ft, type=cyl, size=[0.03, 0.5 * (L0 - 0.04), 0], pos=[0, 0, 0.5 * (L0 - 0.04)], rgba=dark)
     pl = ft.add_body(name="plunger")
     _set_inertial(pl, parts.plunger.moved(X_SF))
     travel = SpringTable().travel

@@ -64,7 +64,8 @@ class FTSensorConfig:
         object.__setattr__(self, "bias", tuple(float(v) for v in b))
         if not (isinstance(self.noise_counts, (int, float)) and np.isfinite(self.noise_counts) and self.noise_counts >= 0):
             raise ConfigError(f"FTSensorConfig.noise_counts = {self.noise_counts!r} is invalid; valid: a number >= 0 (counts)")
-        if isinstance(self.latency_samples, bool) or not isinstance(self.latency_samples, (int, np.integer)) or not (0 <= self.latency_samples <= 1000):
+        lat = self.latency_samples
+        if isinstance(lat, bool) or not isinstance(lat, (int, np.integer)) or not (0 <= lat <= 1000):
             raise ConfigError(f"FTSensorConfig.latency_samples = {self.latency_samples!r} is invalid; valid: an integer in [0, 1000]")
         g = np.asarray(self.wago_gains, dtype=float)
         if g.shape != (6,) or not np.all(np.isfinite(g)) or np.any(g <= 0):
