@@ -49,7 +49,8 @@ class TuningWarning(UserWarning):
 
 @dataclass(frozen=True)
 class AxisTuning:
-    """One axis: continuous w_n [rad/s], zeta; the sampled loop's zeta_s, pole radius, stability, warning."""
+    """One axis: continuous w_n [rad/s], zeta; the sampled loop's zeta_s, dominant pole radius
+    and damped frequency wd_sampled [rad/s] (the oscillation one sees), stability, warning."""
 
     axis: str
     wn: float
@@ -59,6 +60,7 @@ class AxisTuning:
     pole_radius: float
     stable: bool
     warning: str = ""
+    wd_sampled: float = float("nan")
 
 
 def _pd_matrix(kp: float, kd: float, T: float, d: int) -> np.ndarray:
@@ -79,15 +81,15 @@ def _pd_matrix(kp: float, kd: float, T: float, d: int) -> np.ndarray:
 
 
 def _dominant(A: np.ndarray, T: float) -> tuple[float, float, float]:
-    """(radius, zeta_s, wn_s) of the eigenvalue of A with the largest modulus."""
+    """(radius, zeta_s, wd_s) of the eigenvalue of A with the largest modulus (wd_s = |Im ln z| / T)."""
     z = np.linalg.eigvals(A)
     zd = z[np.argmax(np.abs(z))]
     r = float(abs(zd))
     if r == 0.0:
-        return 0.0, 1.0, math.inf
+        return 0.0, 1.0, 0.0
     s = complex(np.log(zd)) / T
     wn = abs(s)
-    return r, (-s.real / wn if wn > 0 else 1.0), wn
+    return r, (-s.real / wn if wn > 0 else 1.0), abs(s.imag)
 
 
 def sampled_pd(kp: float, kd: float, period_s: float, delay_steps: int = 0) -> tuple[float, float, bool]:
@@ -98,6 +100,10 @@ def sampled_pd(kp: float, kd: float, period_s: float, delay_steps: int = 0) -> t
         raise ConfigError(f"period_s must be > 0 and delay_steps an integer >= 0, got {period_s}, {delay_steps}")
     r, zs, _ = _dominant(_pd_matrix(kp, kd, period_s, int(delay_steps)), period_s)
     return zs, r, r < 1.0
+
+
+def _sampled_wd(kp, kd, T, d) -> float:
+    return _dominant(_pd_matrix(kp, kd, T, int(d)), T)[2]
 
 
 def _axis(name, kp, kd, T, d) -> AxisTuning:
@@ -111,7 +117,7 @@ def _axis(name, kp, kd, T, d) -> AxisTuning:
                f"(w_n T = {wn * T:.3f} > 2 zeta); lower w_n or raise the damping")
     else:
         msg = ""
-    return AxisTuning(name, wn, zeta, wn * T, zs, r, stable, msg)
+    return AxisTuning(name, wn, zeta, wn * T, zs, r, stable, msg, _sampled_wd(kp, kd, T, d))
 
 
 def _warn(out, warn):
@@ -201,7 +207,7 @@ def contact_axis(Lambda: float, B: float, K: float, kfp: float, kfi: float, kfd:
         A[3, :3] = -Kvec
         for j in range(4, n):
             A[j, j - 1] = 1.0
-    r, zs, _ = _dominant(A, T)
+    r, zs, wd = _dominant(A, T)
     stable = r < 1.0
     if not stable:
         msg = f"{name}: the force loop in contact (k_env = {k_env:g} N/m) is unstable at {1 / T:g} Hz"
@@ -209,6 +215,6 @@ def contact_axis(Lambda: float, B: float, K: float, kfp: float, kfi: float, kfd:
         msg = f"{name}: in contact the sampled loop keeps zeta = {zs:.3f} of {zeta:.3f}"
     else:
         msg = ""
-    out = AxisTuning(name, wn, zeta, wn * T, zs, r, stable, msg)
+    out = AxisTuning(name, float(wn), float(zeta), float(wn * T), zs, r, stable, msg, wd)
     _warn([out], warn)
     return out

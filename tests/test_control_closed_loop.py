@@ -1,0 +1,199 @@
+"""Closed-loop behaviour on the test plant (tests/_plant.py): 1 kHz rigid-body arm, 250 Hz control,
+quantised encoders with the Kalman velocity estimate, a spring-tool contact with a plate.
+
+The contact tests use the thesis's motion gains (Table 4.1 for hybrid, Table
+4.2 / Z1 for parallel) and re-tuned gains on the contact axis: on a
+5.5 kN/m tool spring with a perfect model, Table 4.1's and Table 4.2's force
+loops are unstable at 250 Hz (the tuning aid says so and
+`test_thesis_force_gains_are_unstable_on_this_plant` shows it), so the
+contact axis uses K_fP = 1 and the damping the tuning aid asks for
+(zeta ~ 0.3-0.5 in contact, checked in `test_retuned_contact_gains_are_stable`).
+"""
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from _plant import Q_NEAR, Plant, Plate, contact_pose_q, run_loop, viscous
+from compliant.control import (TABLE_4_1, TABLE_4_2, Compensation, HybridControl, ImpedanceControl,
+                               JointComputedTorque, Measurement, ParallelControl, Reference, SafetyLimits, SafetySupervisor,
+                               TaskComputedTorque, TaskToJoint, TripReason, contact_axis)
+from compliant.control.tuning import axis_inertia
+from compliant.dynamics import perturbed
+from compliant.robots import rx160, spring_length
+from compliant.sensors.filters import KalmanVelocity, KalmanWrench
+from compliant.trajectory import Line, Quintic
+
+P_TOUCH = np.array([0.3, 1.1, 1.0])  # contact point on the plate; the plate is the plane y = 1.1 m
+K_SPRING = 5500.0  # N/m, local stiffness of the tool spring near 30 N (corrected eq. 2.27)
+HYBRID = {**TABLE_4_1, "kfp": 1.0, "kfi": 5.0, "kfd": 378.0}
+PARALLEL = {**TABLE_4_2, "kfp": [0.2, 1.0, 0.2, 0.2, 0.2, 0.2], "kfi": [0, 5.0, 0, 0, 0, 0],
+            "kfd": [0, 193.0, 0, 0, 0, 0]}
+
+
+def perfect_pair():
+    """Controller model and plant with identical dynamics (viscous friction compensated exactly)."""
+    ctrl_robot, plant_robot = rx160(), rx160()
+    fric = viscous(ctrl_robot.friction.params.viscous)
+    return ctrl_robot, plant_robot, fric, Compensation(ctrl_robot, friction=fric)
+
+
+def second_order(t, e0, wn, zeta):
+    """Free response of e'' + 2 zeta wn e' + wn^2 e = 0 from (e0, 0)."""
+    wd = wn * np.sqrt(1 - zeta ** 2)
+    return e0 * np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t))
+
+
+def test_joint_computed_torque_tracks_a_quintic_as_its_gains_predict():
+    cr, pr, fric, comp = perfect_pair()
+    q0, _ = contact_pose_q(cr, P_TOUCH, Q_NEAR)
+    wn, zeta = 20.0, 0.7
+    ctrl = JointComputedTorque(cr, {"kp": wn ** 2, "kd": 2 * zeta * wn}, compensation=comp)
+    traj = Quintic(q0, q0 + [0.2, -0.15, 0.1, 0.3, -0.2, 0.25], 2.0)
+    e0 = 0.004
+    plant = Plant(pr, q0 - e0, friction=fric)  # start 4 mrad behind the reference on every joint
+
+    def ref(t, m):
+        return Reference.joint(*traj.sample(t))
+
+    log = run_loop(plant, ctrl, ref, 3.0, KalmanVelocity.for_robot(cr))
+    t = log["t"]
+    e = np.array([traj.sample(tt)[0] for tt in t]) - log["q"]
+    pred = second_order(t, e0, wn, zeta)
+    # the error follows e'' + K_D e' + K_P e = 0 from its initial value, on every joint, while the arm moves
+    assert np.max(np.abs(e - pred[:, None])) < 0.1 * e0
+    assert np.max(np.abs(e[t > 1.0])) < 2e-4  # and then stays at the encoder / estimator level
+
+
+def test_task_computed_torque_tracks_a_line_as_its_gains_predict():
+    cr, pr, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(cr, P_TOUCH - [0, 0.05, 0], Q_NEAR)
+    wn, zeta = 25.0, 0.6
+    ctrl = TaskComputedTorque(cr, {"kp": wn ** 2, "kd": 2 * zeta * wn}, compensation=comp)
+    line = Line(X0[:3, 3] + [0.003, 0, 0], X0[:3, 3] + [0.083, 0.02, -0.04], 2.0)
+    plant = Plant(pr, q0, friction=fric)  # the reference starts 3 mm away along x
+
+    def ref(t, m):
+        p, v, a = line.sample(t)
+        return Reference(p=p, R=X0[:3, :3], v=np.r_[v, 0, 0, 0], a=np.r_[a, 0, 0, 0])
+
+    log = run_loop(plant, ctrl, ref, 3.0, KalmanVelocity.for_robot(cr))
+    t = log["t"]
+    e = np.array([line.sample(tt)[0] for tt in t]) - log["p_ball"]
+    pred = second_order(t, 0.003, wn, zeta)
+    assert np.max(np.abs(e[:, 0] - pred)) < 0.1 * 0.003
+    assert np.max(np.abs(e[:, 1:])) < 1e-4
+    assert np.max(np.abs(e[t > 0.8])) < 5e-5
+
+
+def test_ik_driven_joint_control_follows_a_task_line():
+    cr, pr, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(cr, P_TOUCH - [0, 0.05, 0], Q_NEAR)
+    ctrl = JointComputedTorque(cr, {"kp": 400.0, "kd": 40.0}, compensation=comp)
+    conv = TaskToJoint(cr)  # robot.ikine, the closed-form solution nearest the previous one
+    line = Line(X0[:3, 3], X0[:3, 3] + [0.06, -0.03, 0.05], 2.0)
+    plant = Plant(pr, q0, friction=fric)
+
+    def ref(t, m):
+        p, v, a = line.sample(t)
+        return conv(Reference(p=p, R=X0[:3, :3], v=np.r_[v, 0, 0, 0], a=np.r_[a, 0, 0, 0]), m.q)
+
+    log = run_loop(plant, ctrl, ref, 2.5, KalmanVelocity.for_robot(cr))
+    e = np.array([line.sample(tt)[0] for tt in log["t"]]) - log["p_ball"]
+    assert np.max(np.abs(e)) < 1e-4
+
+
+def test_impedance_step_shows_the_designed_frequency_and_damping():
+    cr, pr, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(cr, P_TOUCH - [0, 0.05, 0], Q_NEAR)
+    Lam, wn, zeta = 5.0, 20.0, 0.3
+    K, B = Lam * wn ** 2, 2 * zeta * wn * Lam
+    gains = {"Lambda": [Lam, 5, 5, 1, 1, 1], "K": [K, 4000, 4000, 2500, 2500, 2500], "B": [B, 200, 200, 70, 70, 70]}
+    ctrl = ImpedanceControl(cr, gains, compensation=comp)
+    plant = Plant(pr, q0, friction=fric)
+    step = 0.005
+    r = Reference(p=X0[:3, 3] + [step, 0, 0], R=X0[:3, :3])
+    log = run_loop(plant, ctrl, lambda t, m: r, 1.2, KalmanVelocity.for_robot(cr))
+    t, e = log["t"], r.p[0] - log["p_ball"][:, 0]
+    fit = least_squares(lambda x: second_order(t, step, x[0], x[1]) - e, x0=[15.0, 0.5])
+    wn_m, zeta_m = fit.x
+    assert wn_m == pytest.approx(wn, rel=0.10)
+    assert zeta_m == pytest.approx(zeta, rel=0.10)
+    assert np.sqrt(np.mean(fit.fun ** 2)) < 0.02 * step  # it is a clean second-order response
+
+
+def _contact_run(scheme, gains, t_end=8.0, seed=1):
+    """Press the plate with 30 N along +y while x follows a 20 mm line; a plant that differs from the model."""
+    cr = rx160()
+    pr = perturbed(cr, mass_spread=0.05, com_shift_m=0.005, friction_spread=0.2, seed=seed)
+    # plant friction: Coulomb + Stribeck + viscous, sign regularised over 0.02 rad/s; the controller
+    # compensates its nominal model smoothed over 0.05 rad/s (it under-compensates near rest)
+    comp = Compensation(cr, friction=cr.friction.smoothed(0.05))
+    q0, X0 = contact_pose_q(pr, P_TOUCH, Q_NEAR)
+    plant = Plant(pr, q0, friction=pr.friction.smoothed(0.02), plate=Plate(P_TOUCH, [0, -1, 0]),
+                  wrench_noise_std=0.1, wrench_quantum=0.125, seed=seed)
+    S = [1, 0, 1, 1, 1, 1] if scheme is HybridControl else None
+    ctrl = scheme(cr, gains, compensation=comp)
+    line = Line(P_TOUCH, P_TOUCH + [0.02, 0, 0], 4.0)
+
+    def ref(t, m):
+        p, v, a = line.sample(t - 2.0)
+        return Reference(p=p, R=X0[:3, :3], v=np.r_[v, 0, 0, 0], a=np.r_[a, 0, 0, 0], f_d=[0, 30, 0, 0, 0, 0], S=S)
+
+    log = run_loop(plant, ctrl, ref, t_end, KalmanVelocity.for_robot(cr), KalmanWrench(0.004))
+    p_ref = np.array([line.sample(tt - 2.0)[0] for tt in log["t"]])
+    return log, p_ref, X0
+
+
+@pytest.mark.parametrize("scheme, gains", [(HybridControl, HYBRID), (ParallelControl, PARALLEL)],
+                         ids=["hybrid", "parallel"])
+def test_contact_force_held_at_30N_while_motion_axes_track(scheme, gains):
+    log, p_ref, X0 = _contact_run(scheme, gains)
+    t = log["t"]
+    sel = (t >= 3.0) & (t < 8.0)  # 5 s after settling, while x moves 20 mm
+    f_err = log["f_e"][sel, 1] - 30.0
+    assert np.mean(np.abs(f_err)) < 1.0
+    pos_err = (log["p_ball"] - p_ref)[sel][:, [0, 2]]
+    assert np.max(np.abs(pos_err)) < 1e-3
+    assert np.ptp(p_ref[sel, 0]) > 0.015  # the motion axis really moved
+
+
+def test_retuned_contact_gains_are_stable_and_table_gains_are_not():
+    lam_y = axis_inertia(rx160(), contact_pose_q(rx160(), P_TOUCH, Q_NEAR)[0], [0, 1, 0])
+    hyb = contact_axis(lam_y, 0, 0, 1.0, 5.0, 378.0, K_SPRING, warn=False)
+    par = contact_axis(7, 20, 1000, 1.0, 5.0, 193.0, K_SPRING, warn=False)
+    assert hyb.stable and par.stable and hyb.zeta_sampled > 0.25 and par.zeta_sampled > 0.25
+    assert not contact_axis(lam_y, 0, 0, 14, 20.2, 6.2, K_SPRING, warn=False).stable  # Table 4.1
+    assert not contact_axis(7, 20, 1000, 9, 13, 4, K_SPRING, warn=False).stable  # Table 4.2 / Z1
+
+
+def test_thesis_force_gains_are_unstable_on_this_plant_and_the_supervisor_stops_them():
+    """Table 4.2's contact axis on a perfect-model, 5.5 kN/m plant: the instability the tuning aid predicts.
+
+    The arm starts at rest, pressing with exactly 30 N, the force integral
+    seeded at its equilibrium; encoder quantisation alone excites the loop.
+    """
+    cr, pr, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(pr, P_TOUCH, Q_NEAR)
+    plate_p = P_TOUCH - [0, 0.216 - spring_length(30.0), 0]  # the free tip is 30 N deep into the spring
+    plant = Plant(pr, q0, friction=fric, plate=Plate(plate_p, [0, -1, 0]))
+    assert plant.f_e[1] == pytest.approx(30.0, abs=1e-6)
+    ctrl = ParallelControl(cr, TABLE_4_2, compensation=comp)
+    r = Reference(p=plate_p, R=X0[:3, :3], f_d=[0, 30, 0, 0, 0, 0])
+    ctrl.seed(Measurement(0.0, q0, np.zeros(6), plant.f_e), r)
+    sup = SafetySupervisor(cr, SafetyLimits(wrench_limit_n=40.0))  # trip at 4/3 of the task force
+    log = run_loop(plant, ctrl, lambda t, m: r, 3.0, KalmanVelocity.for_robot(cr), supervisor=sup,
+                   contact_normal=np.array([0, 1.0, 0]))
+    t, f = log["t"], log["f_e"][:, 1] - 30.0
+    pred = contact_axis(7, 20, 1000, 9, 13, 4, K_SPRING, warn=False)
+    assert not pred.stable
+    early, late = np.abs(f[(t > 0.1) & (t < 0.3)]).max(), np.abs(f[(t > 1.3) & (t < 1.5)]).max()
+    assert late > 30 * early  # the oscillation grows
+    seg = f[(t > 0.9) & (t < 1.5)]
+    spec = np.abs(np.fft.rfft(seg * np.hanning(seg.size)))
+    w_peak = 2 * np.pi * np.fft.rfftfreq(seg.size, 0.004)[np.argmax(spec)]
+    assert w_peak == pytest.approx(pred.wd_sampled, rel=0.15)  # at the predicted frequency
+    # the supervisor stops it: over-force trip, safe state, torques within limits, the arm comes to rest
+    assert sup.tripped and sup.trip_event.reason is TripReason.WRENCH and sup.code == int(TripReason.WRENCH)
+    assert np.all(np.abs(log["tau"]) <= cr.limits.tau_max + 1e-9)
+    assert np.abs(log["qd"][t > sup.trip_event.t + 0.5]).max() < 0.05
