@@ -68,6 +68,19 @@ def test_pinocchio_and_mujoco_agree(robots, bare):
             assert d.ten_length[t] == pytest.approx(robot.balancer.length(q[1]), abs=1e-12)
 
 
+def test_rotated_sensor_mount_keeps_frames():
+    """A transducer turned about the flange axis: sensor site = Pinocchio "sensor", tip stays flange-aligned."""
+    r1 = rx160(sensor_mount_deg=30.0)
+    m = build_scene(CellConfig(robot2=False, plate="none"), r1).model
+    d = mujoco.MjData(m)
+    qa, _ = _addr(m, "r1")
+    q = np.radians([5, 30, 70, 40, 60, -20])
+    d.qpos[qa] = q
+    mujoco.mj_forward(m, d)
+    for frame, site in (("tip", "tip"), ("sensor", "ft"), ("flange", "flange")):
+        assert np.allclose(r1.fkine(q, frame), _site_pose(m, d, f"r1/{site}"), atol=1e-12)
+
+
 def test_plant_follows_a_perturbed_robot():
     nominal = rx160()
     p = perturbed(rx160, mass_scale=1.15, com_shift_m=0.01, armature_scale=1.3, seed=4)

@@ -216,9 +216,13 @@ class Cell:
         return self._reading
 
     def write(self, tau1, tau2=None) -> None:
-        """Joint torques [N m] for the next control period (zero-order hold), clipped to +-tau_max."""
-        tau1 = vec(tau1, 6, "tau1")
-        self.data.ctrl[self._a1] = self._clip(tau1, self._tau_max1, "tau1_saturated")
+        """Joint torques [N m] for the next control period (zero-order hold), clipped to +-tau_max.
+
+        None leaves that robot's torques as they are (robot 2: its hold, if on).
+        """
+        if tau1 is not None:
+            tau1 = vec(tau1, 6, "tau1")
+            self.data.ctrl[self._a1] = self._clip(tau1, self._tau_max1, "tau1_saturated")
         if tau2 is not None:
             if self.robot2 is None:
                 raise ConfigError("write(tau2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")

@@ -15,8 +15,9 @@ the sixth drive train is a fixed tendon q6 + c56 q5 with the same two
 attributes, so the coupling is exact and implicit. The Stribeck drop from
 Fs to the Coulomb level Fc while sliding is the plant's explicit correction
 (`forces.py`). The dry-friction constraints use solref time constant
-2 * timestep (the stiffest MuJoCo allows), so stiction holds within a few
-steps and sliding friction saturates at Fs already at low speed. Balancer: a spatial tendon between sites A (link 1) and B
+2 * timestep (the stiffest MuJoCo allows) and impedance 0.99, so stiction
+holds (creep below 1e-4 rad/s) and sliding friction saturates at Fs
+already at low speed. Balancer: a spatial tendon between sites A (link 1) and B
 (link 2) from `robot.balancer.anchor_points()`, stiffness k, spring length
 L0 - F0/k, so its tension is F0 + k (L - L0) as in `compliant.dynamics.balancer`.
 
@@ -45,6 +46,10 @@ from .tool import SpringTable, split_tool
 ARM_RGBA = {"r1": (0.85, 0.55, 0.15, 1.0), "r2": (0.25, 0.45, 0.8, 1.0)}
 LINK_RADIUS = (0.11, 0.10, 0.08, 0.07, 0.05, 0.04)  # visual capsules [m]
 PLATE_JOINTS = ("x", "y", "z", "rx", "ry", "rz")
+# Dry-friction constraint impedance: MuJoCo's soft friction lets a joint creep
+# under a load below Fs at v ~ (1 - d)/d * a_load / b; d = 0.99 (default 0.9)
+# cuts the creep tenfold (about 5e-5 rad/s at joint 1 under 0.9 Fs).
+FRICTION_SOLIMP = [0.99, 0.99, 0.001, 0.5, 2.0]
 
 
 def _poly(c: float):
@@ -118,6 +123,7 @@ def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
             j.damping = _poly(fr.viscous[i])
             j.frictionloss = float(fr.static[i])
             j.solref_friction = [2.0 * config.timestep_s, 1.0]
+            j.solimp_friction = FRICTION_SOLIMP
         if i < 5:
             L = robot.links[i]
             _set_inertial(b, Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float)))
@@ -142,6 +148,7 @@ def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
         t.damping = _poly(fr.viscous[5])
         t.frictionloss = float(fr.static[5])
         t.solref_friction = [2.0 * config.timestep_s, 1.0]
+        t.solimp_friction = FRICTION_SOLIMP
     if config.balancer and robot.balancer is not None:
         _add_balancer(spec, robot, bodies)
     if tag == "r1" and robot.tool is not None and robot.tool.spring:
@@ -209,7 +216,8 @@ def _add_spring_tool(spec, robot: Robot, link6, config: CellConfig) -> None:
     ball.conaffinity = 0
     ball.mass = 0.0
     ball.rgba = [0.9, 0.9, 0.95, 1]
-    pl.add_site(name="tip", pos=(X_SF @ np.r_[parts.tip_F, 1.0])[:3])
+    tip = pl.add_site(name="tip")
+    _set_pose(tip, X_SF @ transform(p=parts.tip_F))  # flange-aligned, as the controller's "tip" frame
     for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, "ft_force"), (mujoco.mjtSensor.mjSENS_TORQUE, "ft_torque")):
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
 
