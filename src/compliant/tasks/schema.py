@@ -74,12 +74,10 @@ SCHEMA = Schema(
         F("gains.joint.kp", "vec6", (2500.0, 2500.0, 2500.0, 900.0, 900.0, 900.0), "robot 1 joint computed-torque stiffness for the identification moves", "1/s^2", 0.0, 1e5),
         F("gains.joint.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 1 joint computed-torque damping for the identification moves", "1/s", 0.0, 1e4),
         # ---------------------------------------------------------------- estimation (thesis 3.2)
-        F("estimation.velocity", "str", "kalman", "joint velocity estimate from the encoders", choices=("kalman", "lowpass", "difference")),
-        F("estimation.velocity_accel_std", "float", 20.0, "Kalman process noise: std of the unmodelled joint acceleration [est: tuning]", "rad/s^2", 1e-3, 1e4),
-        F("estimation.velocity_cutoff_hz", "float", 40.0, "low-pass cut-off when velocity = lowpass", "Hz", 1.0, 120.0),
-        F("estimation.wrench", "str", "kalman", "wrench filter on the compensated F/T reading", choices=("kalman", "lowpass", "none")),
-        F("estimation.wrench_rate_std", "float", 2000.0, "Kalman process noise: std of the wrench rate [est: tuning]", "N/s", 1e-3, 1e6),
-        F("estimation.wrench_cutoff_hz", "float", 30.0, "low-pass cut-off when wrench = lowpass", "Hz", 1.0, 120.0),
+        F("estimation.velocity", "str", "kalman", "joint velocity estimate from the encoders (thesis 3.2: Kalman filter)", choices=("kalman", "difference")),
+        F("estimation.velocity_bandwidth_hz", "float", 40.0, "-3 dB bandwidth of the Kalman velocity estimate (constant-acceleration model)", "Hz", 1.0, 120.0),
+        F("estimation.wrench", "str", "kalman", "filter of the compensated F/T reading (thesis 3.2: Kalman filter)", choices=("kalman", "lowpass", "none")),
+        F("estimation.wrench_cutoff_hz", "float", 30.0, "cut-off of the wrench filter (the Kalman random-walk filter is a first-order low-pass)", "Hz", 1.0, 120.0),
         # ---------------------------------------------------------------- compensation h_hat
         F("compensation.gravity", "bool", True, "h_hat includes g(q)"),
         F("compensation.coriolis", "bool", True, "h_hat includes C(q, qd) qd"),
@@ -97,9 +95,10 @@ SCHEMA = Schema(
         F("identification.average_s", "float", 1.0, "averaging time at each pose", "s", 0.1, 10.0),
         # ---------------------------------------------------------------- plant (the simulated cell)
         F("plant.perturb", "bool", True, "the plant's inertials and friction differ from the controller's model, as a real robot's do"),
-        F("plant.mass_scale_std", "float", 0.05, "relative std of the link-mass perturbation [est]", "", 0.0, 0.5),
-        F("plant.com_shift_m", "float", 0.005, "std of the centre-of-mass shifts [est]", "m", 0.0, 0.05),
+        F("plant.mass_spread", "float", 0.05, "each plant link mass is the model's times a uniform factor in [1 - s, 1 + s] [est]", "", 0.0, 0.5),
+        F("plant.com_shift_m", "float", 0.005, "each plant link's centre of mass moves this far in a random direction [est]", "m", 0.0, 0.05),
         F("plant.friction_scale", "float", 1.0, "plant friction relative to the controller's model", "", 0.0, 5.0),
+        F("plant.friction_spread", "float", 0.2, "each plant joint's friction is further scaled by a uniform factor in [1 - s, 1 + s] [est]", "", 0.0, 0.9),
         # ---------------------------------------------------------------- safety
         F("safety.wrench_limit_n", "float", 150.0, "trip when |f| exceeds this", "N", 10.0, 2000.0),
         F("safety.force_rate_limit_nps", "float", 20000.0, "trip when the force rate exceeds this", "N/s", 10.0, 1e7),
@@ -107,6 +106,7 @@ SCHEMA = Schema(
         F("safety.contact_loss_s", "float", 0.5, "trip after contact has been lost this long in phase 3", "s", 0.004, 10.0),
         F("safety.stale_s", "float", 0.02, "trip when measurements stop advancing this long", "s", 0.001, 1.0),
         F("safety.speed_margin", "float", 1.0, "fraction of the maximum joint speeds that trips", "", 0.05, 1.0),
+        F("safety.max_torque_step_nm", "float", 10.0, "largest joint-torque change a controller switch may cause in one cycle", "N m", 0.1, 500.0),
         # ---------------------------------------------------------------- log
         F("log.flush_rows", "int", 250, "rows per log part written to disk (a crash loses at most this many)", "rows", 1, 100000),
     ]

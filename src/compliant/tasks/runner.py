@@ -1,0 +1,317 @@
+"""Run one experiment in the simulated cell: the control cycle of design.md, logged every 4 ms.
+
+    cell.read()                 -> t, q1 (encoders), raw F_S_S; q2
+    velocity Kalman filters     -> qd1_hat, qd2_hat
+    model terms (Pinocchio)     -> pose, J, J_dot qd, M, h of robot 1 (controller's model)
+    F/T compensation + filter   -> f_e at the tip, in W
+    task phases                 -> x_d, v_d, a_d, f_d, S
+    controller (bumpless)       -> tau1, through the safety supervisor
+    robot 2 joint controller    -> tau2
+    cell.write(tau1, tau2); cell.step(); log.append(row)
+
+The run directory gets `config.toml`, `log/` (Parquet parts), `metrics.json`,
+`identification.json` and the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..analysis.log import EXPERIMENT_COLUMNS, LOG_DIRNAME, LogWriter, read_log
+from ..analysis.metrics import compute_metrics, save_metrics
+from ..config import to_toml
+from ..control.safety import TripReason
+from ..robots import rx160, rx160l
+from ..spatial import rot_to_euler
+from . import identify as ident_mod
+from . import setup
+from .phases import Phase, TaskPhases
+from .robot2 import joint_reference
+
+SAFE_TAIL_S = 0.5  # s of safe-state control logged after a trip before the run ends
+NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
+
+
+@dataclass
+class RunResult:
+    metrics: dict
+    out_dir: Path
+
+
+class Progress:
+    def __init__(self, total_s: float, enabled: bool, name: str):
+        self.total, self.enabled, self.name, self._last = max(total_s, 1e-9), enabled and sys.stderr.isatty(), name, -1
+
+    def update(self, t: float, phase: int) -> None:
+        if not self.enabled:
+            return
+        pct = min(int(100 * t / self.total), 100)
+        if pct != self._last:
+            self._last = pct
+            bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
+            sys.stderr.write(f"\r{self.name:16s} [{bar}] {pct:3d}%  t = {t:6.1f} s  phase {phase}")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+class Experiment:
+    """One run: the cell, both robots' controllers, estimators, phases and the log."""
+
+    def __init__(self, cfg: dict, out_dir: Path):
+        self.cfg = cfg
+        self.seed = int(cfg.get("seed", 0))
+        self.T = cfg["control.period_s"]
+        self.cell = setup.build_cell(cfg, self.seed)
+        # the controllers' own (nominal) models
+        self.r1 = rx160()
+        self.r2 = rx160l()
+        self.ctl1 = setup.robot1_control(cfg, self.r1)
+        self.ctl2 = setup.robot2_control(cfg, self.r2, self.cell.plate_load_F())
+        self.kv1 = setup.velocity_estimator(cfg, self.r1)
+        self.kv2 = setup.velocity_estimator(cfg, self.r2)
+        self.wf = setup.wrench_filter(cfg)
+        self.safety = setup.safety(cfg, self.r1)
+        self.phases = TaskPhases.from_config(cfg)
+        self.m1 = setup.blank_measurement()
+        self.m2 = setup.blank_measurement()
+        self.ref1 = setup.blank_reference()
+        self.refj1 = setup.blank_reference(joint=True)
+        self.ref2 = setup.blank_reference(joint=True)
+        self.terms = self.ctl1.contact.terms  # one Pinocchio pass per cycle, shared by the controllers
+        self.fid_S = self.r1.frame_ids["sensor"]
+        self.comp = None  # FTCompensator after identification
+        self.ident = None
+        self.q2_traj = None
+        self.t_robot2 = None
+        self.out_dir = out_dir
+        self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"])
+        self.f_e = np.zeros(6)
+        self.tau1 = np.zeros(6)
+        self.done = False
+        self.completed = False
+        self.t_trip = None
+
+    # ------------------------------------------------------------------ pieces of one cycle
+    def _robot2(self, reading, t) -> np.ndarray:
+        """Robot 2: hold home; in task 2 follow the plate swing from the start of the circle."""
+        q2 = reading.q2
+        m = self.m2
+        m.t = t
+        m.q[:] = q2
+        m.qd[:] = self.kv2.step(q2)
+        r = self.ref2
+        if self.q2_traj is not None and self.phases.t_circle is not None:
+            q, qd, qdd = self.q2_traj.sample(t - self.phases.t_circle)
+            r.q[:], r.qd[:], r.qdd[:] = q, qd, qdd
+        return self.ctl2.step(m, r)
+
+    def _measure1(self, reading, t) -> None:
+        """Robot 1's measurement: encoders, velocity estimate, model terms, compensated wrench."""
+        m = self.m1
+        m.t = t
+        m.q[:] = reading.q1
+        m.qd[:] = self.kv1.step(reading.q1)
+        T = self.terms.update(m.q, m.qd, self.f_e)  # tool length from the last cycle's f_e
+        m.terms = T
+        if self.comp is not None:
+            X_WS = pin.updateFramePlacement(self.terms.model, self.terms.data, self.fid_S).homogeneous
+            X_WE = np.eye(4)
+            X_WE[:3, :3], X_WE[:3, 3] = T.R, T.p
+            f = self.comp.f_e(None, reading.wrench, X_WS, X_WE)
+            if self.wf is not None:
+                f = self.wf.step(f)
+            self.f_e[:] = f
+        m.f_e[:] = self.f_e
+
+    # ------------------------------------------------------------------ phase 0
+    def identification(self, t: float) -> float:
+        """Move to the three orientations, average the readings, identify; return the time reached."""
+        cfg = self.cfg
+        q_home = np.array(self.cell.home_q1)
+        steps, targets = ident_mod.plan(self.r1, q_home, cfg["identification.move_s"], cfg["identification.average_s"])
+        readings, R_WS = {}, {}
+        for name, traj, avg in steps:
+            t0 = t
+            acc, count = np.zeros(6), 0
+            end = traj.duration + (ident_mod.SETTLE_S + avg if name else 0.0)
+            while t - t0 < end - 1e-9:
+                reading = self.cell.read()
+                q, qd, qdd = traj.sample(t - t0)
+                self.refj1.q[:], self.refj1.qd[:], self.refj1.qdd[:] = q, qd, qdd
+                self._measure1(reading, t)
+                tau = self.safety.step(self.m1, self.ctl1.joint, self.refj1)
+                if name and t - t0 >= traj.duration + ident_mod.SETTLE_S:
+                    acc += reading.wrench
+                    count += 1
+                t = self._advance(reading, t, tau, Phase.BIAS)
+                if self.safety.tripped:
+                    return t
+            if name:
+                readings[name] = acc / max(count, 1)
+                R_WS[name] = self.r1.fkine(targets[name], "sensor")[:3, :3]
+        self.ident = ident_mod.identify(readings, R_WS, cfg["identification.method"])
+        self.comp = ident_mod.compensator(self.r1, self.ident)
+        return t
+
+    def nominal_compensator(self) -> None:
+        """Without identification: the nominal tool model and the configured bias (as if identified perfectly)."""
+        from ..sensors.ft import FTCompensator, ToolGravityModel  # noqa: PLC0415
+
+        X_FS = np.linalg.inv(self.r1.fkine(np.zeros(6), "flange")) @ self.r1.fkine(np.zeros(6), "sensor")
+        self.comp = FTCompensator(self.r1, np.array(self.cfg["sensor.bias"]), ToolGravityModel.from_tool(self.r1.tool, X_FS))
+
+    # ------------------------------------------------------------------ one control period
+    def _advance(self, reading, t: float, tau1, phase: int, tr=None) -> float:
+        tau2 = self._robot2(reading, t)
+        self.tau1 = tau1
+        self.cell.write(tau1, tau2)
+        self._log(reading, t, phase, tr)
+        self.cell.step()
+        return t + self.T
+
+    def _log(self, reading, t, phase, tr) -> None:
+        truth = self.cell.truth()
+        T = self.terms
+        eul = rot_to_euler(T.R)
+        if tr is None:
+            p_ref, eul_ref, f_ref, center = T.p, eul, np.zeros(6), None
+        else:
+            p_ref, eul_ref, f_ref, center = tr.p, rot_to_euler(tr.R), tr.f_task, tr.center
+        e_pos = math.nan
+        if center is not None:
+            e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
+        f_true = np.zeros(6)
+        f_true[:3] = -truth.contact_force_W
+        X_WP = truth.X_WP
+        self.log.append({
+            "t": t, "phase": int(phase), "q": reading.q1, "qd_hat": self.m1.qd, "tau": self.tau1,
+            "p_ref": p_ref, "p": T.p, "euler_ref": eul_ref, "euler": eul, "f_e": self.f_e, "f_true": f_true,
+            "f_ref": f_ref, "e_pos": e_pos, "e_f": self.f_e[1] - f_ref[1], "q2": reading.q2,
+            "plate_p": X_WP[:3, 3], "plate_euler": rot_to_euler(X_WP[:3, :3]), "safety": self.safety.code,
+        })
+
+    # ------------------------------------------------------------------ phases 1-4
+    def task(self, t: float, progress: Progress) -> float:
+        cfg = self.cfg
+        ph = self.phases
+        X_home = self.r1.fkine(self.cell.read().q1, "tip")
+        ph.begin_approach(t, X_home[:3, 3], self.cell.config.geometry.X_WE1_home()[:3, :3])
+        self.ctl1.approach.reset()
+        t_end = t + cfg["task.max_time_s"]
+        S_contact = self.ctl1.selection_contact
+        while t < t_end:
+            reading = self.cell.read()
+            self._measure1(reading, t)
+            before = ph.phase
+            tr = ph.update(t, self.terms.p, self.f_e[1])
+            r = self.ref1
+            r.p[:], r.R[:] = tr.p, tr.R
+            r.v[:3], r.a[:3] = tr.v, tr.a
+            r.f_d[:] = tr.f_d
+            if tr.phase == Phase.APPROACH:
+                r.S[:] = 1.0
+            elif before == Phase.APPROACH:  # the switch (phase 2): bumpless hand-over to the compliance scheme
+                r.S[:] = S_contact
+                ctrl = self.ctl1.contact
+                if ctrl is not self.ctl1.approach:
+                    ctrl.reset()
+                ctrl.seed(self.m1, r)
+                self.ctl1.switch.switch(ctrl)
+            normal = NORMAL_Y if tr.phase >= Phase.CIRCLE and not self.safety.tripped else None
+            tau = self.safety.step(self.m1, self.ctl1.switch, r, contact_normal=normal)
+            phase = Phase.DONE if self.safety.tripped else tr.phase
+            t = self._advance(reading, t, tau, phase, tr)
+            progress.update(t, int(phase))
+            if self.safety.tripped:
+                if self.t_trip is None:
+                    self.t_trip = t
+                elif t - self.t_trip >= SAFE_TAIL_S:
+                    break
+            elif tr.phase == Phase.DONE:
+                self.completed = True
+                break
+        return t
+
+    # ------------------------------------------------------------------ the whole run
+    def run(self, progress: Progress) -> dict:
+        cfg = self.cfg
+        self.cell.reset()
+        self.kv1.reset(self.cell.read().q1)
+        self.kv2.reset(self.cell.read().q2)
+        self.ref2.q[:] = self.cell.home_q2
+        self.refj1.q[:] = self.cell.home_q1
+        if cfg["experiment.task"] == "task2":
+            g = self.cell.config.geometry
+            self.q2_traj = joint_reference(self.r2, g.X_WG2(0.0), g.pivot, math.radians(cfg["robot2.amplitude_deg"]),
+                                           cfg["robot2.period_s"], cfg["robot2.periods"], self.cell.home_q2)
+        wall0 = time.perf_counter()
+        t = 0.0
+        with self.log:
+            if cfg["identification.enabled"]:
+                t = self.identification(t)
+            else:
+                self.nominal_compensator()
+            if not self.safety.tripped:
+                t = self.task(t, progress)
+        wall = time.perf_counter() - wall0
+        progress.close()
+        log = read_log(self.out_dir / LOG_DIRNAME)
+        metrics = compute_metrics(log, cfg["task.settle_s"], contact_threshold_n=cfg["safety.contact_loss_n"])
+        metrics["completed"] = bool(self.completed and not self.safety.tripped)
+        metrics["safety_events"] = [
+            {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}
+            for e in self.safety.events
+        ]
+        metrics["sim_time_s"] = float(t)
+        metrics["wall_time_s"] = float(wall)
+        metrics["real_time_factor"] = float(t / wall) if wall > 0 else None
+        metrics["mujoco_warnings"] = self.cell.warnings()
+        metrics["torque_saturations"] = int(self.cell.counters["tau1_saturated"].sum())
+        if self.phases.t_switch is not None:
+            metrics["contact_at_s"] = float(self.phases.t_switch)
+        self.log_data = log
+        return metrics
+
+
+def _identification_json(ex: Experiment) -> dict:
+    i = ex.ident
+    if i is None:
+        return {"enabled": False}
+    return {"enabled": True, "method": i.method, "bias": i.bias.tolist(), "mass_kg": i.mass, "com_S_m": i.com_S.tolist(),
+            "residual_rms_force_n": i.residual_rms_force, "residual_rms_torque_nm": i.residual_rms_torque,
+            "true_bias": list(ex.cfg["sensor.bias"])}
+
+
+def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=None, faults=()) -> RunResult:
+    """Run `cfg` in the in-process simulated cell and write everything into `out_dir`."""
+    from ..errors import ConfigError  # noqa: PLC0415
+
+    if plant is not None or ft is not None:
+        raise ConfigError("--plant / --ft (networked cell) are not available in this version; run without them")
+    if faults:
+        raise ConfigError("--fault is not available in this version; run without it")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "config.toml").write_text(to_toml(cfg))
+    ex = Experiment(cfg, out_dir)
+    metrics = ex.run(Progress(setup.expected_duration_s(cfg), progress, cfg["experiment.name"]))
+    (out_dir / "identification.json").write_text(json.dumps(_identification_json(ex), indent=2))
+    save_metrics(metrics, out_dir / "metrics.json")
+    from ..analysis.figures import plot_run  # noqa: PLC0415
+
+    plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"])
+    return RunResult(metrics, out_dir)
+
+
+__all__ = ["run_experiment", "RunResult", "Experiment", "TripReason"]

@@ -1,0 +1,193 @@
+"""Everything a run needs, built from one validated configuration.
+
+The plant (MuJoCo cell, with perturbed robots when `plant.perturb`) and the
+controllers' models (the nominal `rx160()` / `rx160l()`) are separate
+objects: the controllers never see the plant's parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.base import Measurement, Reference
+from ..control.compensation import Compensation
+from ..control.computed_torque import JointComputedTorque
+from ..control.hybrid import HybridControl
+from ..control.parallel import ParallelControl
+from ..control.safety import SafetyLimits, SafetySupervisor
+from ..control.switching import BumplessSwitch
+from ..dynamics import perturbed
+from ..robots import rx160, rx160l
+from ..sensors.filters import DifferenceVelocity, KalmanVelocity, KalmanWrench, LowPass
+from ..sim.cell import Cell
+from ..sim.config import CellConfig
+from ..sim.geometry import CellGeometry
+from ..sim.sensors import FTSensorConfig
+
+
+def cell_config(cfg: dict) -> CellConfig:
+    """The simulated cell of the configuration (thesis 4.1, our layout in `sim.geometry`)."""
+    geom = CellGeometry(
+        incline_deg=cfg["plate.incline_deg"],
+        pivot_distance_m=cfg["robot2.pivot_distance_m"],
+        swing_amplitude_deg=cfg["robot2.amplitude_deg"],
+        standoff_m=cfg["task.start_distance_m"],
+        circle_radius_m=cfg["circle.radius_m"],
+    )
+    ft = FTSensorConfig(
+        bias=cfg["sensor.bias"],
+        noise_counts=cfg["sensor.noise_counts"],
+        latency_samples=cfg["sensor.latency_samples"],
+        wago=cfg["sensor.wago"],
+    )
+    return CellConfig(
+        timestep_s=cfg["control.physics_dt_s"],
+        control_period_s=cfg["control.period_s"],
+        plate="held",
+        robot2=True,
+        hold_kp=cfg["robot2.kp"],
+        hold_kd=cfg["robot2.kd"],
+        geometry=geom,
+        ft=ft,
+    )
+
+
+def plant_robots(cfg: dict, seed: int):
+    """Robot objects the cell is built from: perturbed copies of the nominal arms, or the nominal ones."""
+    if not cfg["plant.perturb"]:
+        return rx160(), rx160l()
+    kw = dict(
+        mass_spread=cfg["plant.mass_spread"],
+        com_shift_m=cfg["plant.com_shift_m"],
+        friction_scale=cfg["plant.friction_scale"],
+        friction_spread=cfg["plant.friction_spread"],
+    )
+    return perturbed(rx160, seed=seed, **kw), perturbed(rx160l, seed=seed + 1, **kw)
+
+
+def compensation(cfg: dict, robot) -> Compensation:
+    return Compensation(
+        robot,
+        gravity=cfg["compensation.gravity"],
+        coriolis=cfg["compensation.coriolis"],
+        contact=cfg["compensation.contact"],
+        friction=None if cfg["compensation.friction"] else False,
+        balancer=None if cfg["compensation.balancer"] else False,
+    )
+
+
+def hybrid_gains(cfg: dict) -> dict:
+    g = "gains.hybrid."
+    return {k: list(cfg[g + k]) for k in ("kp", "kd", "kfp", "kfi", "kfd")}
+
+
+def parallel_gains(cfg: dict, force: bool = True) -> dict:
+    g = "gains.parallel."
+    out = {"Lambda": list(cfg[g + "lam"]), "K": list(cfg[g + "k"]), "B": list(cfg[g + "b"])}
+    for k in ("kfp", "kfi", "kfd"):
+        out[k] = list(cfg[g + k]) if force else [0.0] * 6
+    return out
+
+
+@dataclass
+class Robot1Control:
+    """Robot 1's controllers: the free-motion equivalent (phase 1) and the compliance scheme (phases 2-3)."""
+
+    approach: object
+    contact: object
+    switch: BumplessSwitch
+    joint: JointComputedTorque
+    selection_contact: np.ndarray  # S of the contact phase, in C (= W axes)
+
+
+def robot1_control(cfg: dict, robot) -> Robot1Control:
+    """The scheme's motion-control equivalent for the approach, and the scheme itself (thesis 4.2)."""
+    kw = dict(
+        compensation=compensation(cfg, robot),
+        orientation="euler" if cfg["control.orientation"] == "euler_xyz" else "rotvec",
+        period_s=cfg["control.period_s"],
+    )
+    if cfg["experiment.scheme"] == "hybrid":
+        # one law; in free motion S = I (every axis motion controlled), after contact S of Table 4.1
+        ctrl = HybridControl(robot, hybrid_gains(cfg), **kw)
+        approach, contact = ctrl, ctrl
+        S = np.array(cfg["gains.hybrid.selection"], dtype=float)
+    else:
+        # parallel control without its force loop is impedance without force feedback: motion control
+        approach = ParallelControl(robot, parallel_gains(cfg, force=False), **kw)
+        contact = ParallelControl(robot, parallel_gains(cfg), **kw)
+        S = np.ones(6)
+    joint_comp = Compensation(robot, contact=False, friction=None if cfg["compensation.friction"] else False,
+                              balancer=None if cfg["compensation.balancer"] else False)
+    joint = JointComputedTorque(robot, {"kp": list(cfg["gains.joint.kp"]), "kd": list(cfg["gains.joint.kd"])},
+                                compensation=joint_comp, period_s=cfg["control.period_s"])
+    switch = BumplessSwitch(approach, cfg["safety.max_torque_step_nm"], n=robot.n)
+    return Robot1Control(approach, contact, switch, joint, S)
+
+
+def with_payload(robot, body) -> None:
+    """Add a payload (a `sim.inertia.Body` in the flange frame) to the controller's model of `robot`."""
+    robot.model.appendBodyToJoint(robot.n, pin.Inertia(float(body.mass), np.asarray(body.com, float), np.asarray(body.I, float)), pin.SE3.Identity())
+    robot.data = robot.model.createData()
+
+
+def robot2_control(cfg: dict, robot2, payload) -> JointComputedTorque:
+    """Robot 2's joint computed-torque controller; its model carries the held plate (the payload it knows)."""
+    with_payload(robot2, payload)
+    comp = Compensation(robot2, contact=False)
+    return JointComputedTorque(robot2, {"kp": list(cfg["robot2.kp"]), "kd": list(cfg["robot2.kd"])}, compensation=comp,
+                               period_s=cfg["control.period_s"])
+
+
+def velocity_estimator(cfg: dict, robot):
+    T = cfg["control.period_s"]
+    if cfg["estimation.velocity"] == "kalman":
+        return KalmanVelocity.for_bandwidth(T, robot.limits.encoder_res, cfg["estimation.velocity_bandwidth_hz"], robot.n)
+    return DifferenceVelocity(T, robot.n)
+
+
+def wrench_filter(cfg: dict):
+    T, kind, fc = cfg["control.period_s"], cfg["estimation.wrench"], cfg["estimation.wrench_cutoff_hz"]
+    if kind == "kalman":
+        return KalmanWrench.for_cutoff(T, fc)
+    if kind == "lowpass":
+        return LowPass(T, fc, 6)
+    return None
+
+
+def safety(cfg: dict, robot) -> SafetySupervisor:
+    lim = SafetyLimits(
+        wrench_limit_n=cfg["safety.wrench_limit_n"],
+        force_rate_limit_nps=cfg["safety.force_rate_limit_nps"],
+        contact_loss_n=cfg["safety.contact_loss_n"],
+        contact_loss_s=cfg["safety.contact_loss_s"],
+        stale_s=cfg["safety.stale_s"],
+        speed_margin=cfg["safety.speed_margin"],
+    )
+    return SafetySupervisor(robot, lim, period_s=cfg["control.period_s"])
+
+
+def blank_measurement(n: int = 6) -> Measurement:
+    """One Measurement reused every cycle (arrays overwritten in place, see control.base)."""
+    return Measurement(0.0, np.zeros(n), np.zeros(n), np.zeros(6))
+
+
+def blank_reference(n: int = 6, joint: bool = False) -> Reference:
+    return Reference(q=np.zeros(n)) if joint else Reference()
+
+
+def build_cell(cfg: dict, seed: int) -> Cell:
+    r1, r2 = plant_robots(cfg, seed)
+    return Cell(cell_config(cfg), robot1=r1, robot2=r2, seed=seed)
+
+
+def expected_duration_s(cfg: dict) -> float:
+    """Rough simulated length of a run (for the progress bar)."""
+    ident = 4 * (cfg["identification.move_s"] + cfg["identification.average_s"]) if cfg["identification.enabled"] else 0.0
+    approach = cfg["task.start_distance_m"] / cfg["task.approach_speed_mps"] + 0.5
+    circle = 1.875 * 2 * math.pi * cfg["circle.radius_m"] / cfg["circle.peak_speed_mps"]
+    return ident + approach + cfg["task.force_ramp_s"] + circle
