@@ -14,12 +14,12 @@ dynamics leaves. With ``a = w_n T`` the discrete closed loop is
     char. polynomial  z^2 - (2 - a^2/2 - 2 zeta a) z + (1 - 2 zeta a + a^2/2)
 
 Jury's test gives stability iff ``a < 4 zeta`` and ``zeta a < 1``; for small a
-the poles have ``|z|^2 = 1 - 2 zeta a + a^2/2``, i.e. the sampled loop keeps
-the damping ratio ``zeta_s ~ zeta - w_n T / 4``: the hold eats w_n T / 4 of
-it. We warn when ``zeta_s < zeta / 2`` (about ``w_n T > 2 zeta``) and when the
+the poles have ``|z|^2 = 1 - 2 zeta a + a^2/2``, i.e. the sampled loop decays
+at ``-ln|z| / T ~ (zeta - w_n T / 4) w_n`` instead of ``zeta w_n``: it keeps a
+damping ratio of about ``zeta - w_n T / 4``, the hold eats w_n T / 4 of it. We warn when ``zeta_s < zeta / 2`` (about ``w_n T > 2 zeta``) and when the
 loop is unstable. With a computation delay of d periods (`delay_steps`) the
 poles are computed numerically; the loss is larger. At 250 Hz: Table 4.1's
-rotation axes (w_n T ~ 0.27-0.28, zeta ~ 0.12) keep about a third of their
+rotation axes (w_n T ~ 0.27-0.28, zeta ~ 0.12) keep less than half of their
 damping (warned); Z2 of Table 4.3 (K T / 2 = B: 10000 * 0.004 / 2 = 20) sits
 exactly on the stability boundary ``a = 4 zeta``, consistent with the
 oscillation the thesis reports for it.

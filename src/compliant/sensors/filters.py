@@ -55,6 +55,7 @@ the filter's own buffer, overwritten by the next step: copy it to keep it.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
@@ -170,15 +171,7 @@ class KalmanVelocity:
         noise = _positive(noise_std, n, "noise_std [rad]", allow_zero=True)
         sig = np.sqrt(res ** 2 / 12.0 + noise ** 2)
         power = 2 if model == "cv" else 3
-        lo, hi = -8.0, 4.0  # log10 of the tracking index
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            f = cls(T, 1.0, 1, model, **{key: 10.0 ** mid * math.sqrt(1 / 12) / T ** power})
-            if f.bandwidth_hz()[0] < bandwidth_hz:
-                lo = mid
-            else:
-                hi = mid
-        index = 10.0 ** (0.5 * (lo + hi))
+        index = _tracking_index(model, T, float(bandwidth_hz))
         return cls(T, res, n, model, noise_std=noise, **{key: index * sig / T ** power})
 
     @classmethod
@@ -202,14 +195,14 @@ class KalmanVelocity:
             self.reset(z)
             return self.qd
         x, T, nu, tmp = self.x, self.T, self._nu, self._tmp
-        # predict: x <- F x
+        # predict: x <- F x (q first: it uses the old qd)
+        np.multiply(x[1], T, out=tmp)
+        x[0] += tmp
         if self.model == "ca":
             np.multiply(x[2], 0.5 * T * T, out=tmp)
             x[0] += tmp
             np.multiply(x[2], T, out=tmp)
             x[1] += tmp
-        np.multiply(x[1], T, out=tmp)
-        x[0] += tmp
         # update with the innovation z - q
         np.subtract(z, x[0], out=nu)
         x += self.K * nu
@@ -274,6 +267,22 @@ class KalmanVelocity:
         """Per joint, |velocity estimate / true velocity| at f_hz."""
         w = 2 * math.pi * float(f_hz)
         return np.abs(self._response(f_hz)[1] / (1j * w))
+
+
+@lru_cache(maxsize=64)
+def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
+    """Tracking index s T^k / sqrt(R) whose velocity estimate has its -3 dB point at bandwidth_hz (bisection)."""
+    key = "accel_std" if model == "cv" else "jerk_std"
+    power = 2 if model == "cv" else 3
+    lo, hi = -8.0, 4.0  # log10 of the index
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        f = KalmanVelocity(T, 1.0, 1, model, **{key: 10.0 ** mid * math.sqrt(1 / 12) / T ** power})
+        if f.bandwidth_hz()[0] < bandwidth_hz:
+            lo = mid
+        else:
+            hi = mid
+    return 10.0 ** (0.5 * (lo + hi))
 
 
 def _shape(x, n, name) -> np.ndarray:

@@ -1,0 +1,134 @@
+"""Estimators: Kalman velocity from quantised encoders, Kalman wrench filter, low-pass, difference."""
+
+import math
+
+import numpy as np
+import pytest
+
+from compliant.errors import ConfigError
+from compliant.robots import rx160
+from compliant.sensors.filters import (DifferenceVelocity, KalmanVelocity, KalmanWrench, LowPass, steady_gain,
+                                       _model_matrices)
+
+T = 0.004
+RES = rx160().limits.encoder_res
+
+
+def quantised_motion(seconds=4.0):
+    t = np.arange(0.0, seconds, T)
+    amp = np.array([0.05, 0.03, 0.04, 0.1, 0.08, 0.2])
+    f = np.array([1.0, 0.7, 1.3, 2.0, 1.5, 3.0])
+    q = amp * np.sin(2 * np.pi * f * t[:, None]) + 0.3 * np.sin(2 * np.pi * 0.2 * t[:, None])
+    qd = amp * 2 * np.pi * f * np.cos(2 * np.pi * f * t[:, None]) + 0.3 * 2 * np.pi * 0.2 * np.cos(
+        2 * np.pi * 0.2 * t[:, None])
+    return t, np.round(q / RES) * RES, qd
+
+
+def test_kalman_velocity_beats_the_finite_difference_on_a_quantised_sinusoid():
+    t, z, qd = quantised_motion()
+    kv = KalmanVelocity.for_robot(rx160())  # ca model, 40 Hz
+    fd = DifferenceVelocity(T, 6)
+    est_k, est_d = [], []
+    for zk in z:
+        est_k.append(kv.step(zk).copy())
+        est_d.append(fd.step(zk).copy())
+    sel = t > 0.5
+    rms_k = np.sqrt(np.mean((np.array(est_k) - qd)[sel] ** 2, axis=0))
+    rms_d = np.sqrt(np.mean((np.array(est_d) - qd)[sel] ** 2, axis=0))
+    assert np.all(rms_k < rms_d), (rms_k, rms_d)
+
+
+def test_steady_gain_is_the_converged_kalman_gain():
+    for model, s in (("ca", 12.0), ("cv", 0.5)):
+        F, g = _model_matrices(model, T)
+        R = RES[0] ** 2 / 12
+        P = np.eye(F.shape[0]) * 1e-2
+        H = np.zeros((1, F.shape[0]))
+        H[0, 0] = 1
+        for _ in range(5000):  # time-varying filter: predict, gain, update
+            P = F @ P @ F.T + s * s * np.outer(g, g)
+            K = P @ H.T / (H @ P @ H.T + R)
+            P = (np.eye(F.shape[0]) - K @ H) @ P
+        np.testing.assert_allclose(steady_gain(F, g, s * s, R), K.ravel(), rtol=1e-6)
+
+
+def test_lag_and_gain_predictions_match_a_measurement():
+    kv = KalmanVelocity.for_robot(rx160())
+    f = 5.0
+    t = np.arange(0.0, 3.0, T)
+    q = np.sin(2 * np.pi * f * t)[:, None] * np.ones(6) * 0.01
+    est = np.array([kv.step(qk).copy() for qk in q])[:, 0]
+    sel = t > 1.0
+    # fit est = a cos(w t) + b sin(w t): amplitude and phase relative to the true velocity (0.01 w cos w t)
+    w = 2 * np.pi * f
+    A = np.column_stack([np.cos(w * t[sel]), np.sin(w * t[sel])])
+    a, b = np.linalg.lstsq(A, est[sel], rcond=None)[0]
+    lag = math.atan2(b, a) / w
+    assert lag == pytest.approx(kv.lag_s(f)[0], abs=2e-5)
+    assert math.hypot(a, b) / (0.01 * w) == pytest.approx(kv.gain_at(f)[0], rel=1e-3)
+    assert kv.lag_s(1.0)[0] < 1e-4 < kv.lag_s(5.0)[0] < T / 2  # less than the difference's T/2
+
+
+def test_bandwidth_design_is_the_same_on_every_joint():
+    kv = KalmanVelocity.for_bandwidth(T, RES, 30.0)
+    np.testing.assert_allclose(kv.bandwidth_hz(), 30.0, atol=1.0)
+    # the gains depend on the tracking index only: one design, scaled per joint
+    np.testing.assert_allclose(kv.K, kv.K[:, :1] * np.ones((1, 6)), rtol=1e-6)
+    assert np.all(kv.noise_gain() < RES / T / math.sqrt(6))  # below the plain difference's noise
+    assert np.all(kv.peak_gain() > 1.0)  # the constant-acceleration model's resonance (documented)
+
+
+def test_kalman_wrench_is_the_equivalent_low_pass():
+    kw = KalmanWrench.for_cutoff(T, 30.0)
+    np.testing.assert_allclose(kw.cutoff_hz, 30.0, rtol=1e-9)
+    lp = LowPass(T, 30.0, 6)
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(500, 6)) + np.linspace(0, 30, 500)[:, None]
+    a = np.array([kw.step(zk).copy() for zk in z])
+    b = np.array([lp.step(zk).copy() for zk in z])
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    # scalar Riccati: converged gain of the random-walk filter
+    Q, R = (kw.rate_std[0] * T) ** 2, kw.noise_std[0] ** 2
+    P = 1.0
+    for _ in range(2000):
+        P = P + Q
+        K = P / (P + R)
+        P = (1 - K) * P
+    assert K == pytest.approx(kw.K[0], rel=1e-9)
+    # white noise through y += K (z - y): variance K / (2 - K) sigma^2
+    kw2 = KalmanWrench(T)
+    y = np.array([kw2.step(zk).copy() for zk in rng.normal(size=(40000, 6))])
+    np.testing.assert_allclose(y[100:].var(axis=0), kw2.K / (2 - kw2.K), rtol=0.05)
+
+
+def test_low_pass_step_response_and_difference_on_a_ramp():
+    lp = LowPass(T, 10.0, 2)
+    lp.reset(np.zeros(2))
+    ys = [lp.step(np.ones(2))[0] for _ in range(20)]
+    np.testing.assert_allclose(ys, 1 - (1 - lp.a) ** np.arange(1, 21), rtol=1e-12)
+    d = DifferenceVelocity(T, 3)
+    for k in range(5):
+        v = d.step(np.array([1.0, -2.0, 0.5]) * k * T)
+    np.testing.assert_allclose(v, [1.0, -2.0, 0.5], rtol=1e-9)
+
+
+def test_step_returns_its_own_buffer_without_reallocating():
+    kv = KalmanVelocity.for_robot(rx160())
+    b1 = kv.step(np.zeros(6))
+    b2 = kv.step(np.ones(6) * 1e-4)
+    assert b1 is b2 is kv.qd
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: KalmanVelocity(0.0, RES, jerk_std=1.0), "period_s"),
+    (lambda: KalmanVelocity(T, -RES, jerk_std=1.0), "resolution"),
+    (lambda: KalmanVelocity(T, RES, model="cv"), "accel_std"),
+    (lambda: KalmanVelocity(T, RES, model="ca", accel_std=1.0), "jerk_std"),
+    (lambda: KalmanVelocity(T, RES, model="xyz", jerk_std=1.0), "valid models"),
+    (lambda: KalmanVelocity.for_bandwidth(T, RES, 200.0), "Nyquist"),
+    (lambda: KalmanWrench(T, noise_std=[1, 2]), r"noise_std"),
+    (lambda: LowPass(T, 0.0, 3), "cutoff_hz"),
+])
+def test_bad_filter_settings(make, match):
+    with pytest.raises(ConfigError, match=match):
+        make()
