@@ -109,9 +109,14 @@ def test_compensation_terms_switch_independently():
         np.testing.assert_allclose(c.torque(T, f_e), expected, atol=1e-9, err_msg=name)
     full = Compensation(ROBOT, friction=FRIC).torque(T, f_e)
     np.testing.assert_allclose(full, sum(parts.values()), atol=1e-9)
-    # the robot's own friction model is used through its smooth variant
+    # the robot's own friction model is used through its smooth variant (and its fast evaluation agrees)
     c = Compensation(ROBOT)
     assert c.friction.smooth and Compensation(ROBOT, friction=False).friction is None
+    for _ in range(20):
+        v = RNG.normal(scale=0.1, size=6)
+        np.testing.assert_allclose(c._friction(v), c.friction(v), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c.torque(T, f_e), ROBOT.nle(q, qd) + ROBOT.jacob0(q).T @ f_e
+                               + ROBOT.friction.smoothed()(qd) + ROBOT.balancer(q), atol=1e-9)
     bare = rx160()
     bare.friction = None
     with pytest.raises(ConfigError, match="friction=True but robot"):

@@ -46,6 +46,44 @@ def _term(robot, name: str, spec):
     return model
 
 
+class FastSmoothFriction:
+    """The smooth `compliant.dynamics.FrictionModel` evaluated with fewer array operations (hot path).
+
+    Same formula, tested equal to ``model(qd)``:
+    ``tau = K^T [tanh(w / v_s) (Fc + (Fs - Fc) exp(-|w / vs|^delta)) + Fv w]``, ``w = K qd``.
+    """
+
+    def __init__(self, model):
+        p = model.params
+        self.model = model
+        self.Fc = np.asarray(p.coulomb, float)
+        self.dF = np.asarray(p.static, float) - self.Fc
+        self.inv_vs = 1.0 / np.asarray(p.stribeck_velocity, float)
+        d = np.asarray(p.stribeck_exponent, float)
+        self.delta = float(d[0]) if np.all(d == d[0]) else d
+        self.Fv = np.asarray(p.viscous, float)
+        self.c56 = float(p.coupling56)
+        self.inv_smooth = 1.0 / float(model.smooth_velocity)
+
+    @staticmethod
+    def accepts(model) -> bool:
+        p = getattr(model, "params", None)
+        return bool(getattr(model, "smooth", False)) and all(
+            hasattr(p, k) for k in ("coulomb", "static", "stribeck_velocity", "stribeck_exponent", "viscous",
+                                    "coupling56")) and hasattr(model, "smooth_velocity")
+
+    def __call__(self, qd) -> np.ndarray:
+        w = np.array(qd, dtype=float)
+        c56 = self.c56
+        if c56:
+            w[5] += c56 * w[4]
+        x = np.abs(w * self.inv_vs)
+        phi = np.tanh(w * self.inv_smooth) * (self.Fc + self.dF * np.exp(-(x ** self.delta))) + self.Fv * w
+        if c56:
+            phi[4] += c56 * phi[5]
+        return phi
+
+
 class Compensation:
     """h_hat with switchable terms; `torque(terms, f_e)` returns (n,) [N m]."""
 
@@ -61,6 +99,11 @@ class Compensation:
         self.friction = _term(robot, "friction", friction)
         self.balancer = _term(robot, "balancer", balancer)
         self.n = robot.n
+        # hot-path forms of the two model terms (same values, fewer array operations)
+        self._friction = FastSmoothFriction(self.friction) if FastSmoothFriction.accepts(self.friction) \
+            else self.friction
+        b = self.balancer
+        self._bal_joint = int(b.joint) if hasattr(b, "torque2") and hasattr(b, "joint") else None
 
     @classmethod
     def none(cls, robot) -> "Compensation":
@@ -89,8 +132,11 @@ class Compensation:
             h = np.zeros(self.n)
         if self.contact:
             h += terms.J.T @ f_e
-        if self.friction is not None:
-            h += self.friction(terms.qd)
-        if self.balancer is not None:
+        if self._friction is not None:
+            h += self._friction(terms.qd)
+        if self._bal_joint is not None:
+            j = self._bal_joint
+            h[j] += self.balancer.torque2(float(terms.q[j]))
+        elif self.balancer is not None:
             h += self.balancer(terms.q)
         return h

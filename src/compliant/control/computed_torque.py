@@ -62,7 +62,7 @@ class JointComputedTorque:
         g, s = self.gains, self.state
         T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
         e = r.q - m.q
-        integrate(s.i_q, self.period_s, e, g.i_limit)
+        integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
         s.k += 1
         u = r.qdd + g.kd * (r.qd - m.qd) + g.kp * e + g.ki * s.i_q
         return T.M_times(u, self.comp.torque(T, m.f_e))
@@ -90,13 +90,13 @@ class TaskComputedTorque(TaskSpaceController):
         if T6 is None:
             u = r.a + g.kd * ed + g.kp * e
             if self._has_i:
-                integrate(s.i_x, self.period_s, e, g.i_limit)
+                integrate(s.i_x, self.period_s, e, g.i_limit, g.clamped)
                 u += g.ki * s.i_x
         else:
             eC = T6.T @ e
             uC = g.kd * (T6.T @ ed) + g.kp * eC
             if self._has_i:
-                integrate(s.i_x, self.period_s, eC, g.i_limit)
+                integrate(s.i_x, self.period_s, eC, g.i_limit, g.clamped)
                 uC += g.ki * s.i_x
             u = r.a + T6 @ uC
         return self._tau_from_accel(T, u, self.comp.torque(T, m.f_e))

@@ -57,7 +57,7 @@ class ForceControl(TaskSpaceController):
         T6 = self._frame(r)
         fd = self._to_C(T6, r.f_d)
         ef = fd - self._to_C(T6, m.f_e)
-        integrate(s.i_f, self.period_s, ef, g.fi_limit)
+        integrate(s.i_f, self.period_s, ef, g.fi_limit, g.clamped)
         s.k += 1
         F = fd + g.kfp * ef + g.kfi * s.i_f - g.kfd * self._to_C(T6, T.V)
         return T.J.T @ self._to_W(T6, F) + self.comp.torque(T, m.f_e)

@@ -134,6 +134,7 @@ class PIDGains:
     i_limit: np.ndarray = None
     n: int = 6
     owner: str = field(default="PID gains", compare=False)
+    clamped: bool = field(init=False, compare=False, repr=False)
 
     def __post_init__(self):
         n, o = self.n, self.owner
@@ -142,6 +143,7 @@ class PIDGains:
         object.__setattr__(self, "ki", axis_vector(0.0 if self.ki is None else self.ki, n, "ki", o))
         lim = math.inf if self.i_limit is None else self.i_limit
         object.__setattr__(self, "i_limit", axis_vector(lim, n, "i_limit", o, strict=True, allow_inf=True))
+        object.__setattr__(self, "clamped", bool(np.isfinite(self.i_limit).any()))
 
     @classmethod
     def from_dict(cls, d: dict, n: int = 6, owner: str = "PID gains") -> "PIDGains":
@@ -162,6 +164,7 @@ class ForceGains:
     kfd: np.ndarray = None
     fi_limit: np.ndarray = None
     owner: str = field(default="force gains", compare=False)
+    clamped: bool = field(init=False, compare=False, repr=False)
 
     def __post_init__(self):
         o = self.owner
@@ -170,6 +173,7 @@ class ForceGains:
         object.__setattr__(self, "kfd", axis_vector(0.0 if self.kfd is None else self.kfd, 6, "kfd", o))
         lim = math.inf if self.fi_limit is None else self.fi_limit
         object.__setattr__(self, "fi_limit", axis_vector(lim, 6, "fi_limit", o, strict=True, allow_inf=True))
+        object.__setattr__(self, "clamped", bool(np.isfinite(self.fi_limit).any()))
 
     @classmethod
     def from_dict(cls, d: dict, owner: str = "force gains") -> "ForceGains":
@@ -222,7 +226,7 @@ class HybridGains:
     def from_dict(cls, d: dict, owner: str = "hybrid gains") -> "HybridGains":
         g = _take(d, owner, {"kp": True, "kd": True, "kfp": True, "kfi": False, "kfd": False,
                              "i_limit": False, "fi_limit": False})
-        motion = PIDGains(g["kp"], g["kd"], None, None, 6, owner)
+        motion = PIDGains(g["kp"], g["kd"], None, None, 6, owner)  # eq. 3.5: no integral action
         motion.require_damping(owner)
         force = ForceGains(g["kfp"], g.get("kfi"), g.get("kfd"), g.get("fi_limit"), owner)
         return cls(motion, force)
@@ -253,7 +257,7 @@ def as_dict(gains) -> dict:
         return out
     out = {}
     for f in fields(gains):
-        if f.name in ("owner", "n", "Lambda_inv", "diagonal"):
+        if f.name in ("owner", "n", "Lambda_inv", "diagonal", "clamped"):
             continue
         v = getattr(gains, f.name)
         out[f.name] = np.asarray(v).tolist()

@@ -81,7 +81,8 @@ class HybridControl(TaskSpaceController):
         ef = fd - self._to_C(T6, m.f_e)
         i = s.i_f
         i += self.period_s * nS * ef
-        np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
+        if gf.clamped:
+            np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
         s.k += 1
         F = nS * (fd + gf.kfp * ef + gf.kfi * i - gf.kfd * self._to_C(T6, T.V))
         h = self.comp.torque(T, m.f_e)

@@ -19,10 +19,11 @@ from .gains import PIDGains
 from .terms import ModelTerms
 
 
-def integrate(i, dt: float, err, limit) -> None:
-    """i += dt * err, clamped to +-limit, in place."""
+def integrate(i, dt: float, err, limit, clamped: bool = True) -> None:
+    """i += dt * err, clamped to +-limit (if `clamped`), in place."""
     i += dt * err
-    np.clip(i, -limit, limit, out=i)
+    if clamped:
+        np.clip(i, -limit, limit, out=i)
 
 
 class JointPID:
@@ -50,7 +51,7 @@ class JointPID:
             raise ConfigError("JointPID needs a joint reference (Reference.joint(q, qd, qdd))")
         g, s = self.gains, self.state
         e = r.q - m.q
-        integrate(s.i_q, self.period_s, e, g.i_limit)
+        integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
         s.k += 1
         tau = g.kp * e + g.kd * (r.qd - m.qd) + g.ki * s.i_q
         if self.terms is not None:

@@ -53,7 +53,8 @@ class ParallelControl(TaskSpaceController):
         ef = fd - self._to_C(T6, m.f_e)
         i = s.i_f
         i += self.period_s * ef
-        np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
+        if gf.clamped:
+            np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
         s.k += 1
         w_f = lambda_inv_times(gi, fd + gf.kfp * ef + gf.kfi * i - gf.kfd * self._to_C(T6, T.V))
         w = r.a + self._to_W(T6, w_x + w_f)  # eq. 3.15

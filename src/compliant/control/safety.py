@@ -138,6 +138,8 @@ class SafetySupervisor:
         self.q_lo = np.asarray(L.lower) + lim.range_margin_rad
         self.q_hi = np.asarray(L.upper) - lim.range_margin_rad
         self.v_lim = lim.speed_margin * np.asarray(L.v_max)
+        self._lo, self._hi, self._vl = self.q_lo.tolist(), self.q_hi.tolist(), self.v_lim.tolist()
+        self._tmax = self.tau_max.tolist()
         self._data = robot.model.createData()
         self.events: list[SafetyEvent] = []
         self.reset()
@@ -188,19 +190,25 @@ class SafetySupervisor:
         if q.shape != (self.n,) or qd.shape != (self.n,) or f.shape != (6,):
             raise ShapeError(f"measurement shapes q {q.shape}, qd {qd.shape}, f_e {f.shape}; "
                              f"expected ({self.n},), ({self.n},), (6,)")
-        finite_q = bool(np.all(np.isfinite(q)))
+        ql, qdl, fl = q.tolist(), qd.tolist(), f.tolist()
+        finite_q = math.isfinite(sum(ql))  # a NaN or inf anywhere makes the sum non-finite
         if finite_q:
-            self._q_good = q.copy()
+            if self._q_good is None:
+                self._q_good = q.copy()
+            else:
+                self._q_good[:] = q
         if self.tripped:
             return False
-        if not (finite_q and np.all(np.isfinite(qd)) and np.all(np.isfinite(f)) and math.isfinite(t)):
+        if not (finite_q and math.isfinite(sum(qdl) + sum(fl) + t)):
             self.trip(TripReason.NON_FINITE, t if math.isfinite(t) else (self._t_prev or 0.0),
                       message="non-finite measurement (q, qd, f_e or t)")
             return False
+        L = self.limits
         # loop period (watchdog) and stale time stamps
         now = self.clock() if self.clock is not None else None
-        if self._t_prev is not None:
-            dt = t - self._t_prev
+        t_prev = self._t_prev
+        if t_prev is not None:
+            dt = t - t_prev
             gap = (now - self._wall_prev) if now is not None else dt
             if gap > self.watchdog_s:
                 self.trip(TripReason.WATCHDOG, t, gap, self.watchdog_s, f"loop period {gap * 1e3:.2f} ms "
@@ -209,8 +217,8 @@ class SafetySupervisor:
             if dt <= 0.0:
                 self._stale_cycles += 1
                 stale = self._stale_cycles * self.period_s
-                if stale > self.limits.stale_s:
-                    self.trip(TripReason.STALE, t, stale, self.limits.stale_s,
+                if stale > L.stale_s:
+                    self.trip(TripReason.STALE, t, stale, L.stale_s,
                               f"time stamps have not advanced for {self._stale_cycles} cycles")
                     return False
             else:
@@ -218,37 +226,35 @@ class SafetySupervisor:
         if now is not None:
             self._wall_prev = now
         # joint range and speed
-        out = (q < self.q_lo) | (q > self.q_hi)
-        if out.any():
-            i = int(np.argmax(out))
-            lim = self.q_lo[i] if q[i] < self.q_lo[i] else self.q_hi[i]
-            self.trip(TripReason.JOINT_RANGE, t, q[i], lim, f"joint {i + 1} at {q[i]:.4f} rad outside its range")
-            return False
-        fast = np.abs(qd) > self.v_lim
-        if fast.any():
-            i = int(np.argmax(fast))
-            self.trip(TripReason.JOINT_SPEED, t, abs(qd[i]), self.v_lim[i], f"joint {i + 1} speed {qd[i]:.3f} rad/s")
-            return False
+        for i, (x, lo, hi) in enumerate(zip(ql, self._lo, self._hi)):
+            if x < lo or x > hi:
+                self.trip(TripReason.JOINT_RANGE, t, x, lo if x < lo else hi,
+                          f"joint {i + 1} at {x:.4f} rad outside its range")
+                return False
+        for i, (v, lim) in enumerate(zip(qdl, self._vl)):
+            if v > lim or -v > lim:
+                self.trip(TripReason.JOINT_SPEED, t, abs(v), lim, f"joint {i + 1} speed {v:.3f} rad/s")
+                return False
         # wrench, force rate
-        fn = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        mn = math.sqrt(f[3] * f[3] + f[4] * f[4] + f[5] * f[5])
-        L = self.limits
+        fx, fy, fz, mx, my, mz = fl
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        mn = math.sqrt(mx * mx + my * my + mz * mz)
         if fn > L.wrench_limit_n:
             self.trip(TripReason.WRENCH, t, fn, L.wrench_limit_n, f"|force| {fn:.1f} N")
             return False
         if mn > L.moment_limit_nm:
             self.trip(TripReason.WRENCH, t, mn, L.moment_limit_nm, f"|moment| {mn:.2f} N m")
             return False
-        if self._f_prev is not None and self._t_prev is not None and t > self._t_prev:
-            df = f[:3] - self._f_prev
-            rate = math.sqrt(float(df @ df)) / (t - self._t_prev)
+        fp = self._f_prev
+        if fp is not None and t_prev is not None and t > t_prev:
+            rate = math.sqrt((fx - fp[0]) ** 2 + (fy - fp[1]) ** 2 + (fz - fp[2]) ** 2) / (t - t_prev)
             if rate > L.force_rate_limit_nps:
                 self.trip(TripReason.FORCE_RATE, t, rate, L.force_rate_limit_nps, f"force rate {rate:.0f} N/s")
                 return False
         # loss of contact under force control
         if contact_normal is not None:
-            n = contact_normal
-            f_n = n[0] * f[0] + n[1] * f[1] + n[2] * f[2]
+            n0, n1, n2 = contact_normal[0], contact_normal[1], contact_normal[2]
+            f_n = float(n0 * fx + n1 * fy + n2 * fz)
             if f_n < L.contact_loss_n:
                 if self._lost_since is None:
                     self._lost_since = t
@@ -260,9 +266,9 @@ class SafetySupervisor:
                 self._lost_since = None
         else:
             self._lost_since = None
-        if t > (self._t_prev if self._t_prev is not None else -math.inf):
+        if t_prev is None or t > t_prev:
             self._t_prev = t
-            self._f_prev = f[:3].copy()
+            self._f_prev = (fx, fy, fz)
         return True
 
     def safe_torque(self, m) -> np.ndarray:
@@ -284,21 +290,21 @@ class SafetySupervisor:
     def output(self, m, tau) -> np.ndarray:
         """The command to send: `tau` saturated, or the safe-state torque once tripped."""
         if not self.tripped:
-            if tau is None or np.shape(tau) != (self.n,) or not np.all(np.isfinite(tau)):
+            tl = None if tau is None or np.shape(tau) != (self.n,) else np.asarray(tau, dtype=float).tolist()
+            if tl is None or not math.isfinite(sum(tl)):
                 self.trip(TripReason.COMMAND_NON_FINITE, m.t if math.isfinite(m.t) else 0.0,
                           message=f"controller command is not a finite ({self.n},) vector")
             else:
-                over = np.abs(tau) > self.tau_max
-                if over.any():
+                if any(x > c or -x > c for x, c in zip(tl, self._tmax)):
                     if not self._saturating:
-                        i = int(np.argmax(np.abs(tau) / self.tau_max))
-                        self.events.append(SafetyEvent(m.t, TripReason.TORQUE_SATURATED, float(tau[i]),
+                        i = int(np.argmax(np.abs(tl) / self.tau_max))
+                        self.events.append(SafetyEvent(m.t, TripReason.TORQUE_SATURATED, float(tl[i]),
                                                        float(self.tau_max[i]), f"joint {i + 1} torque saturated",
                                                        trip=False))
                     self._saturating = True
-                    return np.clip(tau, -self.tau_max, self.tau_max)
+                    return np.clip(tl, -self.tau_max, self.tau_max)
                 self._saturating = False
-                return np.array(tau, dtype=float)
+                return np.array(tl)
         return self.safe_torque(m)
 
     def check(self, m, tau, contact_normal=None) -> np.ndarray:

@@ -41,7 +41,7 @@ class TaskPID(TaskSpaceController):
         e, ed = self._errors(T, r)
         T6 = self._frame(r)
         eC, edC = self._to_C(T6, e), self._to_C(T6, ed)
-        integrate(s.i_x, self.period_s, eC, g.i_limit)
+        integrate(s.i_x, self.period_s, eC, g.i_limit, g.clamped)
         s.k += 1
         F = self._to_W(T6, g.kp * eC + g.kd * edC + g.ki * s.i_x)  # (6,) wrench [N, N m] in W
         return T.J.T @ F + self.comp.torque(T, m.f_e)

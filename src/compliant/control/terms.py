@@ -78,8 +78,11 @@ class ModelTerms:
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qd)
         if self.spring_tool and f_e is not None:
-            z = data.oMi[self.n].rotation[:, 2]
-            self.robot.set_tool_force(float(z[0] * f_e[0] + z[1] * f_e[1] + z[2] * f_e[2]))
+            R = data.oMi[self.n].rotation
+            f_ax = float(R[0, 2] * f_e[0] + R[1, 2] * f_e[1] + R[2, 2] * f_e[2])
+            L = self.robot.tool.length(f_ax)
+            if L != self.robot.tool_length:
+                self.robot.set_tool_length(L)
         oMf = pin.updateFramePlacement(model, data, self.fid)
         self.p = oMf.translation
         self.R = oMf.rotation
