@@ -22,6 +22,7 @@ from compliant.control.tuning import axis_inertia
 from compliant.dynamics import perturbed
 from compliant.robots import rx160, spring_length
 from compliant.sensors.filters import KalmanVelocity, KalmanWrench
+from compliant.spatial import rotx, rotz
 from compliant.trajectory import Line, Quintic
 
 P_TOUCH = np.array([0.3, 1.1, 1.0])  # contact point on the plate; the plate is the plane y = 1.1 m
@@ -197,3 +198,36 @@ def test_thesis_force_gains_are_unstable_on_this_plant_and_the_supervisor_stops_
     assert sup.tripped and sup.trip_event.reason is TripReason.WRENCH and sup.code == int(TripReason.WRENCH)
     assert np.all(np.abs(log["tau"]) <= cr.limits.tau_max + 1e-9)
     assert np.abs(log["qd"][t > sup.trip_event.t + 0.5]).max() < 0.05
+
+
+def test_hybrid_in_a_rotated_compliance_frame():
+    """The plate faces 25 deg away from y_W; C is rotated with it: force along y_C, motion along x_C."""
+    cr, pr = rx160(), rx160()
+    comp = Compensation(cr, friction=cr.friction.smoothed(0.05))
+    R_WC = rotz(np.radians(25.0))
+    n_out = R_WC @ np.array([0, -1.0, 0])  # plate normal, toward the robot
+    X = np.eye(4)
+    X[:3, :3] = R_WC @ rotx(-np.pi / 2)  # tool axis z_E = -n_out = y_C
+    X[:3, 3] = P_TOUCH
+    q0 = pr.ikine(X, Q_NEAR)
+    plant = Plant(pr, q0, friction=pr.friction.smoothed(0.02), plate=Plate(P_TOUCH, n_out),
+                  wrench_noise_std=0.1, wrench_quantum=0.125)
+    ctrl = HybridControl(cr, HYBRID, compensation=comp)
+    line = Line(np.zeros(1), np.array([0.02]), 3.0)
+    f_d = R_WC @ np.array([0, 30.0, 0])
+
+    def ref(t, m):
+        s, v, a = (float(x[0]) for x in line.sample(t - 1.5))
+        x_C = R_WC[:, 0]
+        return Reference(p=P_TOUCH + s * x_C, R=X[:3, :3], v=np.r_[v * x_C, 0, 0, 0], a=np.r_[a * x_C, 0, 0, 0],
+                         f_d=np.r_[f_d, 0, 0, 0], S=[1, 0, 1, 1, 1, 1], R_WC=R_WC)
+
+    log = run_loop(plant, ctrl, ref, 5.5, KalmanVelocity.for_robot(cr), KalmanWrench(0.004))
+    t = log["t"]
+    sel = t >= 2.5
+    f_n = -(log["f_e"][:, :3] @ n_out)  # pushed into the plate along y_C
+    assert np.mean(np.abs(f_n[sel] - 30.0)) < 1.0
+    p_ref = np.array([ref(tt, None).p for tt in t])
+    e_C = (log["p_ball"] - p_ref) @ R_WC  # position error in C
+    assert np.max(np.abs(e_C[sel][:, [0, 2]])) < 1e-3
+    assert np.ptp(log["p_ball"][sel] @ R_WC[:, 0]) > 0.015  # it moved along x_C

@@ -57,6 +57,8 @@ def run(fault=None, controller=None, limits=None, t_end=1.5, clock=None, contact
             fault(m, k)
         tau = sup.step(m, ctrl, r, contact_normal)
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= TAU_MAX + 1e-9)  # never without a command
+        if sup.tripped:  # once tripped, the command is the safe state's
+            np.testing.assert_allclose(tau, sup.safe_torque(m), atol=1e-12)
         taus.append(tau)
         qs.append(plant.q.copy())
         qds.append(plant.qd.copy())
