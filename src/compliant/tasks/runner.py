@@ -228,7 +228,8 @@ class Experiment:
                     ctrl.reset()
                 ctrl.seed(self.m1, r)
                 self.ctl1.switch.switch(ctrl)
-            normal = NORMAL_Y if tr.phase >= Phase.CIRCLE and not self.safety.tripped else None
+            watch = tr.phase >= Phase.CIRCLE and cfg["safety.contact_loss_trip"] and not self.safety.tripped
+            normal = NORMAL_Y if watch else None
             tau = self.safety.step(self.m1, self.ctl1.switch, r, contact_normal=normal)
             phase = Phase.DONE if self.safety.tripped else tr.phase
             t = self._advance(reading, t, tau, phase, tr)

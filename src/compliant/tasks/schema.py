@@ -34,7 +34,7 @@ SCHEMA = Schema(
         F("experiment.scheme", "str", "parallel", "compliance control scheme of robot 1 (thesis 3.2.3)", choices=("hybrid", "parallel")),
         # ---------------------------------------------------------------- rates
         F("control.period_s", "float", 0.004, "control period of both robots (thesis: 250 Hz)", "s", 0.001, 0.01),
-        F("control.physics_dt_s", "float", 0.001, "physics step of the simulated cell; the control period must be a whole multiple", "s", 0.0002, 0.002),
+        F("control.physics_dt_s", "float", 0.001, "physics step of the simulated cell (1-5 kHz); the control period must be a whole multiple", "s", 0.0002, 0.001),
         F("control.orientation", "str", "euler_xyz", "orientation error: XYZ Euler angles as the thesis (switching set near its singularity) or rotation vector", choices=("euler_xyz", "rotvec")),
         # ---------------------------------------------------------------- task phases (thesis 4.2)
         F("task.force_n", "float", 30.0, "desired contact force along the approach axis in phase 3", "N", 1.0, 80.0),
@@ -104,6 +104,7 @@ SCHEMA = Schema(
         F("safety.force_rate_limit_nps", "float", 20000.0, "trip when the force rate exceeds this", "N/s", 10.0, 1e7),
         F("safety.contact_loss_n", "float", 1.0, "force below which contact counts as lost in phase 3", "N", 0.0, 20.0),
         F("safety.contact_loss_s", "float", 0.5, "trip after contact has been lost this long in phase 3", "s", 0.004, 10.0),
+        F("safety.contact_loss_trip", "bool", True, "false: losing contact in phase 3 is recorded (metrics contact_lost_s) but does not stop the run (basic impedance, Z3, is expected to lose it when the plate recedes more than force_n / K)"),
         F("safety.stale_s", "float", 0.02, "trip when measurements stop advancing this long", "s", 0.001, 1.0),
         F("safety.speed_margin", "float", 1.0, "fraction of the maximum joint speeds that trips", "", 0.05, 1.0),
         F("safety.max_torque_step_nm", "float", 10.0, "largest joint-torque change a controller switch may cause in one cycle", "N m", 0.1, 500.0),

@@ -1,0 +1,102 @@
+"""The thesis experiments end to end in the simulated cell (issue 7 acceptance).
+
+All six built-in experiments run once (session fixture, ~45 s of wall time on
+a 2-core machine) with the thesis's gains; the tests then check what the
+issue accepts: completion, contact and safety, the error bounds of the four
+main cases, the y travel against the thesis, and that every output file is
+there and readable.
+"""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from compliant.analysis.log import LOG_DIRNAME, read_log
+from compliant.analysis.report import THESIS_RESULTS
+from compliant.config import load_toml
+from compliant.tasks.experiments import ALL, load_config
+from compliant.tasks.runner import run_experiment
+
+MAIN = ("task1-hybrid", "task1-parallel", "task2-hybrid", "task2-parallel")
+
+
+@pytest.fixture(scope="session")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("experiments")
+    out = {}
+    for name in ALL:
+        res = run_experiment(load_config(name, seed=0), base / name, progress=False)
+        out[name] = res
+    return out
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_experiment_completes_without_safety_trip(runs, name):
+    m = runs[name].metrics
+    trips = [e for e in m["safety_events"] if e["trip"]]
+    assert trips == [], trips
+    assert m["completed"], name
+    assert m["mujoco_warnings"] == {}
+    # phase 3 lasted the whole circle
+    assert m["window_s"][1] - m["window_s"][0] == pytest.approx(1.875 * 2 * math.pi * 0.05 / 0.02 - 2.0, abs=0.05)
+
+
+@pytest.mark.parametrize("name", [n for n in ALL if n != "task2-z3"])
+def test_contact_held_through_phase_3(runs, name):
+    # Z2's lightly damped contact axis may graze zero force for a few cycles; nothing else may lose contact
+    assert runs[name].metrics["contact_lost_s"] <= (0.2 if name == "task2-z2" else 0.0)
+
+
+def test_z3_loses_contact_as_basic_impedance_must(runs):
+    """Z3 (no force loop) cannot follow a plate receding more than f/K: it is recorded, not tripped."""
+    m = runs["task2-z3"].metrics
+    assert m["contact_lost_s"] > 0.0
+    assert m["completed"]
+
+
+@pytest.mark.parametrize("name", MAIN)
+def test_error_bounds_of_the_main_cases(runs, name):
+    m = runs[name].metrics
+    assert m["position_error_mm"]["mean"] <= 2.0
+    assert m["force_error_n"]["mean"] <= 3.0
+
+
+@pytest.mark.parametrize("name", MAIN)
+def test_y_travel_within_20_percent_of_the_thesis(runs, name):
+    ours, theirs = runs[name].metrics["normal_travel_mm_max"], THESIS_RESULTS[name]["normal_travel_mm_max"]
+    nominal = 15.0 if name.startswith("task1") else 60.0
+    assert abs(ours - nominal) <= 0.2 * nominal, (ours, theirs)
+
+
+def test_force_error_ordering_of_the_impedances(runs):
+    """Thesis Table 4.4: Z1 < Z2 < Z3 in mean force error (the explicit force loop's share shrinks)."""
+    f = [runs[n].metrics["force_error_n"]["mean"] for n in ("task2-parallel", "task2-z2", "task2-z3")]
+    assert f[0] < f[1] < f[2], f
+
+
+@pytest.mark.parametrize("name", ("task1-hybrid", "task2-z3"))
+def test_run_directory_contents(runs, name):
+    d = runs[name].out_dir
+    for f in ("config.toml", "metrics.json", "identification.json", "position_error.png", "force_y.png"):
+        assert (d / f).is_file(), f
+    cfg = load_toml(d / "config.toml")
+    assert cfg["experiment.name"] == name
+    log = read_log(d / LOG_DIRNAME)
+    n = len(log["t"])
+    assert n > 10000 and np.all(np.diff(log["t"]) > 0)
+    assert {0, 1, 2, 3} <= set(np.unique(log["phase"]).tolist()) <= {0, 1, 2, 3, 4}
+    metrics = json.loads((d / "metrics.json").read_text())
+    assert metrics["samples"] > 0 and metrics["sim_time_s"] > 40
+    ident = json.loads((d / "identification.json").read_text())
+    # the three-orientation identification recovers the sensor bias to a fraction of a newton
+    np.testing.assert_allclose(ident["bias"][:3], ident["true_bias"][:3], atol=0.2)
+
+
+def test_same_seed_same_result(runs, tmp_path):
+    """Reproducible: the same configuration and seed give the same log."""
+    cfg = load_config("task1-parallel", seed=0)
+    again = run_experiment(cfg, tmp_path / "again", progress=False)
+    a, b = runs["task1-parallel"].metrics, again.metrics
+    assert a["force_error_n"] == b["force_error_n"] and a["position_error_mm"] == b["position_error_mm"]
