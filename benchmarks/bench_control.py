@@ -92,12 +92,15 @@ def main(argv=None) -> int:
     rj = Reference.joint(Q[0], Qd[0], np.zeros(6))
     b = np.ones(6)
 
+    clock = [0]
+
     def prep(i):
         j = i % k
         m.q[:] = Q[j]
         m.qd[:] = Qd[j]
         m.f_e[:] = F[j]
-        m.t = i * 0.004
+        clock[0] += 1
+        m.t = clock[0] * 0.004  # always advancing (the supervisor checks it)
         r.p[:] = X[(j + 1) % k][:3, 3]
         r.R[:] = X[(j + 1) % k][:3, :3]
         rj.q[:] = Q[(j + 1) % k]
@@ -164,6 +167,8 @@ def main(argv=None) -> int:
         ratio = med / floor_med
         results.append({"name": name.strip(), "median_us": med, "p99_us": p99, "x_floor": ratio})
         print(f"{name:58s} {med:9.2f} {p99:8.2f} {ratio:8.2f}")
+    if sup.tripped:
+        print(f"note: the supervisor tripped during the benchmark ({sup.trip_event}); its row timed the safe state")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"samples": samples, "python": sys.version.split()[0], "numpy": np.__version__,

@@ -30,12 +30,13 @@ the wrench, trading noise against lag (section 3.2). Here:
     `noise_gain`, `lag_s`, `peak_gain`; see tests/test_filters.py): velocity
     noise ~0.36 of the plain difference's, a lag of ~0.02 ms at 1 Hz and
     ~0.5 ms at 5 Hz (the difference lags T/2 = 2 ms at every frequency), and
-    a resonance of ~1.5x in the velocity gain (near 20 Hz), the price of the constant-acceleration
-    model's zero lag at low frequency. The cv model has no resonance but a
-    lag of ~1/(K_1) at all frequencies (6.5 ms for a 4x noise reduction),
-    which costs more than the noise it removes on moving joints. With a
-    large process noise (e.g. cv, accel_std = 20 rad/s^2) either filter
-    degenerates into the plain difference (K = (1, 2/T)).
+    a resonance of ~1.5x in the velocity gain (near 20 Hz), the price of the
+    constant-acceleration model's zero lag at low frequency. The cv model has
+    no resonance but a lag nearly constant over frequency (6.5 ms for a 4x
+    noise reduction), which costs more than the noise it removes on moving
+    joints. A large process noise makes either filter trust the encoder
+    alone and become *noisier* than the plain difference: cv with
+    accel_std = 20 rad/s^2 has K ~ (1, 1.9/T) and ~6.7x its noise.
 
 `KalmanWrench` - per component, a random-walk model of the wrench (the
     contact force drifts with unknown rate): ``Q = (rate_std T)^2``,
