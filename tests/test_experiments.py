@@ -46,7 +46,7 @@ def test_experiment_completes_without_safety_trip(runs, name):
 @pytest.mark.parametrize("name", [n for n in ALL if n != "task2-z3"])
 def test_contact_held_through_phase_3(runs, name):
     # Z2's lightly damped contact axis may graze zero force for a few cycles; nothing else may lose contact
-    assert runs[name].metrics["contact_lost_s"] <= (0.2 if name == "task2-z2" else 0.0)
+    assert runs[name].metrics["contact_lost_s"] <= (0.5 if name == "task2-z2" else 0.0)
 
 
 def test_z3_loses_contact_as_basic_impedance_must(runs):

@@ -45,6 +45,44 @@ EXPLANATIONS = {
         "stiffer and lighter than the real work-piece, which changes the amplitude of the Z2/Z3 errors but "
         "not their ordering mechanism."
     ),
+    "task1-hybrid": (
+        "Table 4.1's force axis is very lightly damped: K_fD = 6.2 N s/m acts against the tool spring's few kN/m "
+        "amplified by 1 + K_fP = 15, so what damps the force loop is mostly joint friction. The smooth friction "
+        "compensation removes much of it where the joints move fastest, and a force oscillation builds up there "
+        "(mid-circle); at the circle's slow start and end, stiction the compensation does not cancel makes the "
+        "force hold in steps (stick-slip). The real arm's drive dynamics, gear compliance and unmodelled "
+        "damping are absent from the simulated plant, the likely reason for larger force peaks than the thesis's."
+    ),
+    "task1-parallel": (
+        "Parallel Z1 adds the impedance's B and K along y to smaller force gains (K_fP = 9, K_fD = 4): its force "
+        "loop is better damped than hybrid's and the stick-slip steps are smaller. The position error comes from "
+        "the force loop's coupling into x and z (the arm's task inertia is not diagonal in the compliance frame) "
+        "and from friction left uncompensated on the motion axes."
+    ),
+    "task2-hybrid": (
+        "On top of task 1's mechanisms, robot 2's swing moves the contact point along y at up to "
+        "A * 2 pi / P * 0.49 m (about 16 mm/s with the thesis's 3.5 deg and 12 s): the force integral follows it "
+        "with a lag, and the lightly damped force axis rings where the swing reverses."
+    ),
+    "task2-parallel": (
+        "The force integral follows the swing, while the impedance spring K along y pulls the tip back toward the "
+        "contact point by up to K times the 60 mm travel; the integral absorbs it slowly, which shows as the slow "
+        "force drift that also appears in the thesis's Fig. 4.9."
+    ),
+    "task2-z2": (
+        "Z2's contact axis (K = 10 kN/m, B = 20 N s/m, Lambda = 7 kg: zeta 0.04) with halved force gains: the "
+        "stiffer spring resists the plate's travel ten times harder than Z1's and the weaker integral cannot "
+        "absorb it, so the force error grows with the tip's displacement from the contact point and the lightly "
+        "damped axis rings. At a swing extreme the force nearly vanishes (brief contact loss), consistent with "
+        "the thesis's own peak error of about 28 N against the 30 N reference."
+    ),
+    "task2-z3": (
+        "Basic impedance: the force is K_y times the set-point's depth behind the surface and follows the plate's "
+        "displacement directly. When the plate recedes more than force_n / K_y the tip stays at its set-point and "
+        "leaves the plate, so contact is lost for part of each swing and the tip travels less than the plate, as "
+        "in the thesis. With no force loop disturbing the motion axes, its position error is the smallest, as "
+        "the thesis's discussion expects."
+    ),
 }
 
 
