@@ -8,6 +8,7 @@ pose and Jacobian comes out in W with the robot's base placement included.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,6 +96,7 @@ class Robot:
         self.frame_ids = _frames_for(self.model, self.n, tool, self.sensor_mount_rad)
         self.data = self.model.createData()
         self._tril = np.tril_indices(self.n, -1)
+        self._tip_translation = self.model.frames[self.frame_ids["tip"]].placement.translation
         # Extensions set by compliant.dynamics (friction, balancer); None means absent.
         self.friction = None
         self.balancer = None
@@ -208,10 +210,12 @@ class Robot:
 
     def set_tool_length(self, length: float) -> None:
         """Move the tip frame to `length` [m] along flange z (spring tool: d_e(f_z), eq. 2.26)."""
-        if not np.isfinite(length) or length < 0:
+        length = float(length)
+        if not (math.isfinite(length) and length >= 0.0):
             raise ShapeError(f"tool length must be a finite non-negative number of metres, got {length}")
-        self._tool_length = float(length)
-        self.model.frames[self.frame_ids["tip"]].placement.translation = np.array([0.0, 0.0, self._tool_length])
+        self._tool_length = length
+        # in place: a reference into the model's frame vector (no frames are added after construction)
+        self._tip_translation[2] = length
 
     def set_tool_force(self, f_z: float) -> float:
         """Set the tip from the axial force on the tool (eq. 2.27); return the length."""
