@@ -24,7 +24,8 @@ def test_experiments_lists_all_six_and_the_pairs(capsys):
     [
         (["run", "task3"], "unknown experiment 'task3'"),
         (["run", "task2", "--set", "task.forcen=1"], "unknown configuration key 'task.forcen'"),
-        (["run", "task2", "--set", "task.force_n=500"], "task.force_n = '500' is invalid; valid: a number in [1, 80] N"),
+        (["run", "task2", "--set", "task.force_n=500"], "task.force_n = '500' is invalid; valid: a number in [5, 80] N"),
+        (["run", "task2", "--set", "task.contact_threshold_n=15", "--set", "task.force_n=10"], "must exceed task.contact_threshold_n"),
         (["run", "task2", "--set", "circle.radius_m=-1"], "circle.radius_m"),
         (["run", "task2", "--set", "plate.incline_deg=45"], "plate.incline_deg"),
         (["run", "task2", "--set", "robot2.amplitude_deg=20"], "robot2.amplitude_deg"),

@@ -42,7 +42,7 @@ def test_set_overrides_reach_any_key_and_are_checked():
     cfg = load_config("task2-parallel", overrides=["gains.parallel.k=[1,2,3,4,5,6]", "identification.enabled=false"])
     assert cfg["gains.parallel.k"] == (1, 2, 3, 4, 5, 6) and cfg["identification.enabled"] is False
     for bad, msg in [
-        ("task.force_n=200", r"task.force_n = '200' is invalid; valid: a number in \[1, 80\] N"),
+        ("task.force_n=200", r"task.force_n = '200' is invalid; valid: a number in \[5, 80\] N"),
         ("task.force_n=abc", "task.force_n"),
         ("circle.radius_m=0", r"circle.radius_m.*\[0.005, 0.1\]"),
         ("plate.incline_deg=40", "plate.incline_deg"),

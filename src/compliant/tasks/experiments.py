@@ -35,6 +35,16 @@ def resolve(name: str) -> tuple[str, ...]:
     return (name,)
 
 
+def check_consistency(cfg: dict) -> None:
+    """Checks that involve more than one key; ConfigError naming the keys."""
+    f, thr, lost = cfg["task.force_n"], cfg["task.contact_threshold_n"], cfg["safety.contact_loss_n"]
+    if not f > thr:
+        raise ConfigError(f"task.force_n = {f:g} N must exceed task.contact_threshold_n = {thr:g} N (the force that flags contact)")
+    if not f >= 2 * lost:
+        raise ConfigError(f"task.force_n = {f:g} N must be at least 2 x safety.contact_loss_n = {2 * lost:g} N, "
+                          "or the contact-loss check would trip in normal operation")
+
+
 def load_config(name: str | None = None, config_file: str | None = None, overrides: list[str] | None = None, seed: int | None = None) -> dict[str, Any]:
     """Defaults <- built-in experiment <- --config file <- --set overrides, validated."""
     values: dict[str, Any] = {}
@@ -44,6 +54,7 @@ def load_config(name: str | None = None, config_file: str | None = None, overrid
         values.update(load_toml(config_file))
     values.update(parse_set(overrides or []))
     cfg = SCHEMA.validate(values)
+    check_consistency(cfg)
     if seed is not None:
         cfg["seed"] = int(seed)
     return cfg

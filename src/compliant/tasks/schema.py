@@ -37,7 +37,7 @@ SCHEMA = Schema(
         F("control.physics_dt_s", "float", 0.001, "physics step of the simulated cell (1-5 kHz); the control period must be a whole multiple", "s", 0.0002, 0.001),
         F("control.orientation", "str", "euler_xyz", "orientation error: XYZ Euler angles as the thesis (switching set near its singularity) or rotation vector", choices=("euler_xyz", "rotvec")),
         # ---------------------------------------------------------------- task phases (thesis 4.2)
-        F("task.force_n", "float", 30.0, "desired contact force along the approach axis in phase 3", "N", 1.0, 80.0),
+        F("task.force_n", "float", 30.0, "desired contact force along the approach axis in phase 3 (must exceed task.contact_threshold_n and 2 x safety.contact_loss_n)", "N", 5.0, 80.0),
         F("task.contact_threshold_n", "float", 5.0, "phase 2: force along the approach that flags contact [est: open choice]", "N", 0.5, 20.0),
         F("task.approach_speed_mps", "float", 0.01, "phase 1: constant approach speed [est: open choice]", "m/s", 0.001, 0.05),
         F("task.start_distance_m", "float", 0.02, "phase 1: distance from the plate at the start of the approach [est: open choice]", "m", 0.005, 0.2),
