@@ -100,3 +100,18 @@ def test_same_seed_same_result(runs, tmp_path):
     again = run_experiment(cfg, tmp_path / "again", progress=False)
     a, b = runs["task1-parallel"].metrics, again.metrics
     assert a["force_error_n"] == b["force_error_n"] and a["position_error_mm"] == b["position_error_mm"]
+
+
+@pytest.mark.parametrize(
+    "name, sets",
+    [
+        ("task1-hybrid", ["task.force_n=80", "plate.incline_deg=15"]),
+        ("task2-parallel", ["robot2.amplitude_deg=6", "circle.radius_m=0.08", "task.force_n=50"]),
+    ],
+)
+def test_overrides_at_the_edges_of_their_ranges_run_stably(tmp_path, name, sets):
+    res = run_experiment(load_config(name, overrides=sets + ["identification.enabled=false"], seed=0), tmp_path / "r", progress=False)
+    m = res.metrics
+    assert m["completed"] and not [e for e in m["safety_events"] if e["trip"]]
+    assert m["contact_lost_s"] == 0.0
+    assert m["force_error_n"]["mean"] <= 3.0 and m["position_error_mm"]["mean"] <= 2.0
