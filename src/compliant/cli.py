@@ -41,6 +41,9 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("run_dir")
     exp.add_argument("--format", required=True, choices=("csv", "mat"))
     sub.add_parser("config-reference", help="print the configuration reference (Markdown, generated from the schema)")
+    bench = sub.add_parser("bench", help="speed and memory figures beside their floors (Pinocchio, mj_step) and targets")
+    bench.add_argument("--quick", action="store_true", help="about a minute instead of about five")
+    bench.add_argument("--json", metavar="FILE", help="also write every figure, the machine and the settings as JSON")
     return p
 
 

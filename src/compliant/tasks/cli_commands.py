@@ -70,12 +70,19 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from ..bench import main as bench_main  # noqa: PLC0415
+
+    return bench_main(quick=args.quick, json_path=args.json)
+
+
 COMMANDS = {
     "experiments": cmd_experiments,
     "config-reference": cmd_config_reference,
     "run": cmd_run,
     "compare": cmd_compare,
     "export": cmd_export,
+    "bench": cmd_bench,
 }
 
 

@@ -1,0 +1,117 @@
+"""`compliant bench`: speed and memory figures, each beside its floor, measured in the same run.
+
+    compliant bench [--quick] [--json FILE]
+    python -m compliant.bench [--quick] [--json FILE] [--markdown FILE] [--only SECTION ...]
+
+Sections (each a module of this package, each usable alone):
+
+==============  ==========================================================  ==============
+section         what                                                        floor
+==============  ==========================================================  ==============
+kinematics      fkine, jacob0, jdot_qd, ikine, analytic Jacobian per call   bare Pinocchio
+dynamics        rne, inertia, task_inertia, accel, F/T compensation         bare Pinocchio
+control         one `step` per scheme, median and p99                       Pinocchio work the step needs
+cell            wall time per simulated second of the two-arm cell          bare mj_step
+end_to_end      real-time factor of task1/task2-parallel, time shares        (targets)
+memory          peak RSS (and tracemalloc peak) of one run, subprocess       --
+==============  ==========================================================  ==============
+
+`run()` returns one dict (meta, settings, sections, targets); `format_report`
+renders it as text. Quick mode keeps the whole run near a minute, full near
+five. A benchmark reports; no test asserts on these numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import traceback
+
+from . import timing
+from .report import format_report, targets
+
+SECTIONS = ("kinematics", "dynamics", "control", "cell", "end_to_end", "memory")
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+    t0 = time.perf_counter()
+
+    def say(what: str) -> None:
+        sys.stderr.write(f"\r[{time.perf_counter() - t0:6.1f} s] {what[:70]:<70}")
+        sys.stderr.flush()
+
+    return say
+
+
+def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None = None, experiments=None,
+        overrides=(), memory_trace: bool | None = None, progress: bool = False) -> dict:
+    """Run the chosen sections; a failing section is recorded under `errors` and the others still run.
+
+    settings: timing settings (default `timing.QUICK` or `timing.FULL`); experiments: end-to-end
+    experiment names (default task1-parallel, task2-parallel); overrides: `--set` items applied to
+    every end-to-end and memory run (for short test runs); memory_trace: tracemalloc in the memory
+    run (default: full mode only).
+    """
+    from . import cell, control, dynamics, end_to_end, kinematics, memory  # noqa: PLC0415
+
+    unknown = [s for s in sections if s not in SECTIONS]
+    if unknown:
+        from ..errors import ConfigError  # noqa: PLC0415
+
+        raise ConfigError(f"unknown bench section(s) {unknown}; valid: {', '.join(SECTIONS)}")
+    st = settings if settings is not None else (timing.QUICK if quick else timing.FULL)
+    exps = tuple(experiments) if experiments is not None else end_to_end.EXPERIMENTS
+    trace = (not quick) if memory_trace is None else bool(memory_trace)
+    say = _progress(progress)
+    res = {"mode": "quick" if quick else "full", "meta": timing.machine_info(), "settings": st.as_dict(),
+           "sections": {}, "errors": {}}
+    t0 = time.perf_counter()
+    jobs = {
+        "kinematics": lambda: kinematics.run(st, progress=say),
+        "dynamics": lambda: dynamics.run(st, progress=say),
+        "control": lambda: control.run(st, progress=say),
+        "cell": lambda: cell.run(st, progress=say),
+        "end_to_end": lambda: end_to_end.run(quick, exps, overrides, progress=say),
+        "memory": lambda: memory.measure(exps[-1], overrides, trace),
+    }
+    for name in SECTIONS:
+        if name not in sections:
+            continue
+        if say:
+            say(name)
+        ts = time.perf_counter()
+        try:
+            res["sections"][name] = jobs[name]()
+            res["sections"][name]["section_wall_s"] = time.perf_counter() - ts
+        except Exception as e:  # noqa: BLE001 - a benchmark reports a broken section and goes on
+            res["errors"][name] = f"{type(e).__name__}: {e}"
+            res["errors_traceback"] = res.get("errors_traceback", {}) | {name: traceback.format_exc()}
+    if say:
+        sys.stderr.write("\n")
+    res["meta"]["load_end"] = timing.load()
+    res["meta"]["total_wall_s"] = time.perf_counter() - t0
+    res["targets"] = targets(res)
+    return res
+
+
+def main(quick: bool = False, json_path=None, markdown_path=None, sections=SECTIONS, progress=None) -> int:
+    """Run, print the table, write JSON / Markdown if asked; exit status 1 if a section failed."""
+    res = run(quick=quick, sections=sections, progress=sys.stderr.isatty() if progress is None else progress)
+    print(format_report(res))
+    if json_path:
+        with open(json_path, "w") as fh:
+            json.dump(res, fh, indent=1)
+        print(f"wrote {json_path}")
+    if markdown_path:
+        from .markdown import to_markdown  # noqa: PLC0415
+
+        with open(markdown_path, "w") as fh:
+            fh.write(to_markdown(res))
+        print(f"wrote {markdown_path}")
+    return 1 if res["errors"] else 0
+
+
+__all__ = ["SECTIONS", "run", "main", "format_report", "targets"]

@@ -1,0 +1,86 @@
+"""Markdown tables of a `compliant bench` result (for docs/benchmarks.md and the README)."""
+
+from __future__ import annotations
+
+
+def _f(x, fmt="{:.2f}"):
+    return "-" if x is None else fmt.format(x)
+
+
+def _table(head, rows) -> list[str]:
+    out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+def _calls(sec: dict, steps: bool = False) -> list[str]:
+    by = {r["name"]: r for r in sec["rows"]}
+    rows = []
+    for r in sec["rows"]:
+        if r["role"] == "floor" or (steps and r["role"] != "step") or (not steps and r["role"] == "part"):
+            continue
+        f = by.get(r["floor"]) if r["floor"] else None
+        row = [f"`{r['name']}`", _f(r["median_us"]), _f(r["p99_us"]),
+               f"{f['name']}" + (f" ({f['note']})" if f and f["note"] and not steps else "") if f else "-",
+               _f(f["median_us"]) if f else "-", _f(r["x_floor"])]
+        if steps:
+            t = r["targets"]
+            row.append(" / ".join("n/a" if v is None else ("PASS" if v else "MISS")
+                                  for v in (t["x_floor"], t["median_us"], t["p99_us"])))
+        rows.append(row)
+    head = ["call", "median us", "p99 us", "floor", "floor us", "x floor"]
+    return _table(head + (["x floor / median / p99"] if steps else []), rows)
+
+
+def to_markdown(res: dict, command: str | None = None) -> str:
+    m, S = res["meta"], res["sections"]
+    libs = ", ".join(f"{k} {v}" for k, v in m["libraries"].items() if v)
+    cmd = command or ("compliant bench --quick" if res["mode"] == "quick" else "compliant bench")
+    out = [f"Command: `{cmd}` ({res['mode']}, {m['total_wall_s']:.0f} s); {m['date']}; compliant {m['compliant']} "
+           f"({m['git_commit'] or 'no git'}).", "",
+           f"Machine: {m['cpu']}, {m['cpu_count']} cores, {m['platform']}; Python {m['python']}, {libs}. "
+           f"Load average (1/5/15 min): {m['load_start']} at start, {m.get('load_end')} at end "
+           f"(the machine is shared).", ""]
+    if "kinematics" in S:
+        out += [f"**Kinematics** ({S['kinematics']['robot']}), per call:", ""] + _calls(S["kinematics"])
+    if "dynamics" in S:
+        out += [f"**Dynamics** ({S['dynamics']['robot']}), per call:", ""] + _calls(S["dynamics"])
+    if "control" in S:
+        c = S["control"]
+        t = c["targets"]
+        out += [f"**Controller step** ({c['robot']}); targets median <= {t['x_floor']:g} x floor, median < "
+                f"{t['median_us']:g} us, p99 < {t['p99_us']:g} us. Floors: "
+                + "; ".join(f"*{k}* = {v}" for k, v in c["floors"].items()) + ".", ""] + _calls(c, steps=True)
+    if "cell" in S:
+        c = S["cell"]
+        out += [f"**Simulated cell** ({c['experiment_cell']} cell, nv = {c['nv']}, dt = {c['physics_dt_s'] * 1e3:g} ms, "
+                f"{c['substeps']} physics steps per control period, at rest), per simulated second:", ""]
+        out += _table(["", "ms / sim s", "x floor", "real-time factor"],
+                      [[r["name"], _f(r["ms_per_sim_s"]), _f(r["x_floor"]), _f(r["real_time_factor"], "{:.1f}x")]
+                       for r in c["rows"]])
+    if "end_to_end" in S:
+        e = S["end_to_end"]
+        cats = list(e["runs"][0]["profile"]["shares"]) if e["runs"] else []
+        out += ["**End to end** (real-time factor of the runner loop; shares of its wall time from the sampler, "
+                "with us per control cycle):", ""]
+        rows = []
+        for r in e["runs"]:
+            lim = e["targets_rtf"].get(r["experiment"])
+            rows.append([r["experiment"], _f(r["real_time_factor"], "{:.1f}x"), f">= {lim:g}x" if lim else "-",
+                         _f(r["wall_us_per_cycle"], "{:.0f}")]
+                        + [f"{100 * r['profile']['shares'].get(k, 0):.0f} % ({r['us_per_cycle'].get(k, 0):.0f})"
+                           for k in cats])
+        out += _table(["experiment", "real time", "target", "us / cycle"] + cats, rows)
+    if "memory" in S:
+        mm = S["memory"]
+        tm = f"; tracemalloc peak {mm['tracemalloc_peak_mb']:.1f} MB" if mm.get("tracemalloc_peak_mb") else ""
+        out += [f"**Peak memory** ({mm['experiment']}): RSS {mm['peak_rss_mb']:.0f} MB (after import "
+                f"{mm['rss_after_import_mb']:.0f} MB){tm}; log on disk {mm['log_on_disk_mb']:.1f} MB.", ""]
+    tg = res.get("targets", [])
+    if tg:
+        n = sum(1 for x in tg if x["passed"])
+        out += [f"**Targets**: {n} of {len(tg)} pass.", ""]
+        out += _table(["subject", "metric", "value", "target", "verdict"],
+                      [[x["subject"], x["metric"], f"{_f(x['value'])} {x['unit']}", f"{x['relation']} {x['limit']:g}",
+                        x["verdict"]] for x in tg])
+    return "\n".join(out)

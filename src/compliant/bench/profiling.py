@@ -1,0 +1,169 @@
+"""Where the time of an end-to-end run goes: a statistical sampler and a cProfile summary.
+
+Sampler (the shares). ``signal.setitimer(ITIMER_REAL, interval)`` raises
+SIGALRM every `interval` seconds of wall time (a high-resolution timer; the
+CPU-time timer ITIMER_PROF only fires on scheduler ticks, 4 ms here); the
+handler runs in the main thread at the next bytecode boundary and records
+the Python stack. Shares are therefore shares of wall time.
+A C call (``mj_step``, a Pinocchio algorithm, a NumPy ufunc) is thereby
+charged to the Python function that made it, which is what we want: the
+cost of ``mujoco.mj_step`` lands in `compliant.sim`, the cost of
+``pin.computeAllTerms`` in `compliant.control.terms`. Overhead is one stack
+walk per sample (~10 us at the default 1 ms), about 1 % of the run, and it
+does not inflate small Python calls the way a tracing profiler does.
+
+Attribution of a sample: if a frame of `CONTEXT_CATEGORIES` is on the stack
+(the runner's `_log`, which also reads the cell's ground truth for the log)
+its category wins; otherwise walk the stack from the innermost frame
+outwards and take the first frame whose module is in `CATEGORIES` (helpers such as
+NumPy, SciPy, `compliant._check`, `compliant.spatial`, `compliant.dynamics`,
+`compliant.robots` are charged to their caller). Samples with no frame of
+the run loop (`Experiment.task` / `Experiment.identification`) on the stack
+are setup or post-run analysis and are reported apart.
+
+cProfile (call counts, full mode only): a deterministic profile of one more
+run, summarised as the top functions by own time with calls per control
+cycle. Its times are inflated by tracing overhead on small calls; it is
+there for the counts and the order, the shares come from the sampler.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import pstats
+import signal
+from collections import Counter
+
+# module prefix -> category (first match, longest prefixes first)
+CATEGORIES = (
+    ("compliant.sim", "physics"),
+    ("mujoco", "physics"),
+    ("compliant.control", "control"),
+    ("compliant.sensors", "estimation"),
+    ("compliant.analysis", "logging"),
+    ("compliant.trajectory", "reference"),
+    ("compliant.tasks.phases", "reference"),
+    ("compliant.tasks", "orchestration"),
+)
+# (module, function) on the stack -> category of everything below it: the per-cycle log row
+CONTEXT_CATEGORIES = {("compliant.tasks.runner", "_log"): "logging"}
+LOOP_FUNCTIONS = {("compliant.tasks.runner", "task"), ("compliant.tasks.runner", "identification")}
+OUTER_FUNCTIONS = LOOP_FUNCTIONS | {("compliant.tasks.runner", "run")}  # always 100 %: left out of "inclusive"
+ORDER = ("physics", "control", "estimation", "logging", "reference", "orchestration", "other")
+
+
+def category_of(module: str, function: str) -> str | None:
+    c = CONTEXT_CATEGORIES.get((module, function))
+    if c is not None:
+        return c
+    for prefix, cat in CATEGORIES:
+        if module == prefix or module.startswith(prefix + "."):
+            return cat
+    return None
+
+
+class Sampler:
+    """Context manager sampling the main thread's stack every `interval` s of wall time (SIGALRM)."""
+
+    def __init__(self, interval: float = 0.001):
+        if not hasattr(signal, "setitimer"):
+            from ..errors import ConfigError  # noqa: PLC0415
+
+            raise ConfigError("the sampling profiler needs signal.setitimer (POSIX); not available here")
+        self.interval = float(interval)
+        self.stacks: Counter = Counter()  # tuple of (module, function, file, line) innermost first -> count
+        self._old = None
+
+    def _handler(self, signum, frame) -> None:
+        out = []
+        f = frame
+        while f is not None:
+            co = f.f_code
+            out.append((f.f_globals.get("__name__", "?"), co.co_name, co.co_filename, co.co_firstlineno))
+            f = f.f_back
+        self.stacks[tuple(out)] += 1
+
+    def __enter__(self) -> "Sampler":
+        self._old = signal.signal(signal.SIGALRM, self._handler)
+        signal.setitimer(signal.ITIMER_REAL, self.interval, self.interval)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        signal.setitimer(signal.ITIMER_REAL, 0.0, 0.0)
+        signal.signal(signal.SIGALRM, self._old if self._old is not None else signal.SIG_DFL)
+
+    # ------------------------------------------------------------------ summaries
+    def summary(self, top: int = 15) -> dict:
+        """Shares of the loop by category, by compliant module, and hot functions (own and inclusive)."""
+        cats, mods, own, incl = Counter(), Counter(), Counter(), Counter()
+        own_cat: dict = {}
+        outside = 0
+        for stack, n in self.stacks.items():
+            if not any((mod, fn) in LOOP_FUNCTIONS for mod, fn, _, _ in stack):
+                outside += n
+                continue
+            cat, owner = "other", None
+            ctx = [CONTEXT_CATEGORIES[(m, f)] for m, f, _, _ in stack if (m, f) in CONTEXT_CATEGORIES]
+            for mod, fn, file, line in stack:
+                c = category_of(mod, fn)
+                if c is not None:
+                    cat, owner = c, (mod, fn, file, line)
+                    break
+            if ctx:
+                cat = ctx[0]
+            cats[cat] += n
+            if owner is not None:
+                own[owner] += n
+                own_cat[owner] = cat
+                mods[owner[0]] += n
+            seen = set()
+            for fr in stack:
+                if fr[0].startswith("compliant.") and not fr[0].startswith("compliant.bench") \
+                        and (fr[0], fr[1]) not in OUTER_FUNCTIONS and fr not in seen:
+                    seen.add(fr)
+                    incl[fr] += n
+        loop = sum(cats.values())
+        total = loop + outside
+
+        def share(c):
+            return c / loop if loop else 0.0
+
+        def name(fr):
+            return f"{_short(fr[2])}:{fr[1]}"
+
+        return {
+            "method": f"statistical sampler, SIGALRM every {self.interval * 1e3:g} ms of wall time, "
+                      f"stack attributed to its innermost categorised compliant frame (runner._log: logging)",
+            "samples_total": total,
+            "samples_loop": loop,
+            "samples_outside_loop": outside,
+            "shares": {c: share(cats[c]) for c in ORDER if cats[c] or c != "other"},
+            "modules": [{"module": m, "share": share(k)} for m, k in mods.most_common(top)],
+            "hot_own": [{"function": name(fr), "category": own_cat[fr], "share": share(k)}
+                        for fr, k in own.most_common(top)],
+            "hot_inclusive": [{"function": name(fr), "share": share(k)} for fr, k in incl.most_common(top)],
+        }
+
+
+def _short(path: str) -> str:
+    """src/compliant/x/y.py -> compliant/x/y.py; site-packages paths from the package name on."""
+    p = path.replace("\\", "/")
+    for key in ("/compliant/", "/site-packages/"):
+        i = p.rfind(key)
+        if i >= 0:
+            return p[i + 1:] if key == "/compliant/" else p[i + len(key):]
+    return p
+
+
+def cprofile_summary(prof: cProfile.Profile, cycles: int, top: int = 20) -> dict:
+    """Top functions by own time with calls per control cycle (times inflated by tracing; see module doc)."""
+    st = pstats.Stats(prof)
+    total = st.total_tt
+    rows = []
+    for (file, line, fn), (cc, nc, tt, ct, _callers) in st.stats.items():
+        rows.append({"function": f"{_short(file)}:{fn}" if file != "~" else fn, "calls": nc,
+                     "calls_per_cycle": nc / cycles if cycles else None, "own_s": tt, "cumulative_s": ct,
+                     "own_share": tt / total if total else 0.0})
+    rows.sort(key=lambda r: r["own_s"], reverse=True)
+    return {"method": "cProfile (deterministic; tracing overhead inflates small calls)", "total_s": total,
+            "cycles": cycles, "top_own": rows[:top]}

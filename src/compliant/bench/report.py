@@ -1,0 +1,159 @@
+"""Targets (PASS / MISS and by how much) and the readable table of a `compliant bench` result."""
+
+from __future__ import annotations
+
+from .control import TARGET_MEDIAN_US, TARGET_P99_US, TARGET_X_FLOOR
+
+
+def _target(subject, metric, value, limit, unit, relation: str) -> dict:
+    """relation "<=", "<" (an upper limit) or ">=" (a lower one). `factor` > 1 means PASS."""
+    upper = relation in ("<=", "<")
+    base = {"target": f"{subject}: {metric}", "subject": subject, "metric": metric, "value": value,
+            "relation": relation, "limit": limit, "unit": unit}
+    if value is None:
+        return base | {"passed": None, "factor": None, "verdict": "n/a"}
+    factor = (limit / value if value > 0 else float("inf")) if upper else value / limit
+    passed = {"<=": value <= limit, "<": value < limit, ">=": value >= limit}[relation]
+    if passed:
+        verdict = f"PASS ({factor:.2f}x margin)"
+    else:
+        verdict = f"MISS ({1 / factor:.2f}x {'over' if upper else 'short'})"
+    return base | {"passed": bool(passed), "factor": factor, "verdict": verdict}
+
+
+def targets(res: dict) -> list[dict]:
+    """Every target of issues 6, 7 and 9 that this result measured."""
+    out = []
+    ctrl = res.get("sections", {}).get("control")
+    if ctrl:
+        for row in ctrl["rows"]:
+            if row["role"] != "step":
+                continue
+            n = row["name"]
+            if row["x_floor"] is not None:
+                out.append(_target(n, "median / floor", row["x_floor"], TARGET_X_FLOOR, "x", "<="))
+            out.append(_target(n, "median", row["median_us"], TARGET_MEDIAN_US, "us", "<"))
+            out.append(_target(n, "p99", row["p99_us"], TARGET_P99_US, "us", "<"))
+    e2e = res.get("sections", {}).get("end_to_end")
+    if e2e:
+        for run in e2e["runs"]:
+            lim = e2e["targets_rtf"].get(run["experiment"])
+            if lim is not None:
+                out.append(_target(run["experiment"], "real-time factor", run["real_time_factor"], lim, "x", ">="))
+    return out
+
+
+# ---------------------------------------------------------------------- text table
+def _f(x, fmt="{:.2f}", none="-"):
+    return none if x is None else fmt.format(x)
+
+
+def _timed_section(title: str, sec: dict, show_targets: bool = False) -> list[str]:
+    rows = sec["rows"]
+    w = max(len(r["name"]) for r in rows) + 2
+    lines = [title, f"  {'call':<{w}}{'median us':>10}{'p99 us':>10}{'n':>7}{'x floor':>9}  floor / verdict"]
+    for r in rows:
+        tag = ""
+        if r["role"] == "floor":
+            tag = "[floor]" + (f" {r['note']}" if r["note"] else "")
+        elif r["floor"]:
+            tag = f"vs {r['floor']}"
+        if show_targets and r["role"] == "step":
+            t = r["targets"]
+            marks = [f"x{'PASS' if t['x_floor'] else 'MISS'}" if t["x_floor"] is not None else "x n/a",
+                     f"med {'PASS' if t['median_us'] else 'MISS'}", f"p99 {'PASS' if t['p99_us'] else 'MISS'}"]
+            tag = (tag + "  " if tag else "") + ", ".join(marks)
+        unstable = "" if r["stable"] else " (median not settled)"
+        name = ("  " if r["role"] == "part" else "") + r["name"]
+        lines.append(f"  {name:<{w}}{r['median_us']:>10.2f}{r['p99_us']:>10.2f}{r['n']:>7d}"
+                     f"{_f(r['x_floor'], '{:.2f}'):>9}  {tag}{unstable}")
+    return lines
+
+
+def _cell_section(sec: dict) -> list[str]:
+    lines = [f"Simulated cell ({sec['experiment_cell']} cell, nv = {sec['nv']}, dt = {sec['physics_dt_s'] * 1e3:g} ms, "
+             f"{sec['substeps']} physics steps per control period; at rest, no contact); per simulated second, "
+             f"best of {sec['rows'][0]['repeats']} x {sec['sim_seconds']:g} s",
+             f"  {'':<42}{'ms / sim s':>11}{'x floor':>9}{'real time':>11}"]
+    for r in sec["rows"]:
+        lines.append(f"  {r['name']:<42}{r['ms_per_sim_s']:>11.2f}{r['x_floor']:>9.2f}{r['real_time_factor']:>10.1f}x")
+    lines.append(f"  bare mj_step: {sec['mj_step_us']:.2f} us per call")
+    return lines
+
+
+def _e2e_section(sec: dict, top: int = 10) -> list[str]:
+    lines = ["End to end (runner loop: identification + task; figures not drawn)"]
+    for run in sec["runs"]:
+        lim = sec["targets_rtf"].get(run["experiment"])
+        rtfs = ", ".join(f"{x:.1f}" for x in run["rtf_runs"])
+        lines.append(f"  {run['experiment']}: {run['real_time_factor']:.1f}x real time ({run['rtf_from']}: {rtfs})"
+                     + (f"; target >= {lim:g}x" if lim else "") + f"; sampled run {run['sampled_run']['real_time_factor']:.1f}x")
+        lines.append(f"    {run['sim_time_s']:.1f} s simulated, {run['cycles']} control cycles, "
+                     f"{run['wall_us_per_cycle']:.0f} us wall per cycle (40x real time needs "
+                     f"{1e6 * run['control_period_s'] / 40:.0f} us)")
+        p = run["profile"]
+        lines.append(f"    shares ({p['samples_loop']} samples in the loop; {p['method']}):")
+        for cat, sh in p["shares"].items():
+            lines.append(f"      {cat:<14}{100 * sh:>6.1f} %  {run['us_per_cycle'][cat]:>7.1f} us/cycle")
+        lines.append(f"    hot spots (own time incl. the C calls they make, share of loop wall time):")
+        for h in p["hot_own"][:top]:
+            lines.append(f"      {100 * h['share']:>5.1f} %  {h['function']}  [{h['category']}]")
+        cp = run.get("cprofile")
+        if cp:
+            lines.append(f"    cProfile, top own time ({cp['method']}):")
+            for h in cp["top_own"][:top]:
+                cpc = _f(h["calls_per_cycle"], "{:.2f}")
+                lines.append(f"      {100 * h['own_share']:>5.1f} %  {h['calls']:>8d} calls ({cpc}/cycle)  {h['function']}")
+    return lines
+
+
+def _memory_section(sec: dict) -> list[str]:
+    lines = [f"Peak memory ({sec['experiment']}, {sec['method']})",
+             f"  RSS after import {sec['rss_after_import_mb']:.0f} MB, peak RSS of the run {sec['peak_rss_mb']:.0f} MB"
+             f", log on disk {sec['log_on_disk_mb']:.1f} MB"]
+    if sec.get("tracemalloc_peak_mb") is not None:
+        lines.append(f"  tracemalloc peak of Python allocations during the run: {sec['tracemalloc_peak_mb']:.1f} MB")
+    return lines
+
+
+def format_report(res: dict) -> str:
+    m = res["meta"]
+    libs = ", ".join(f"{k} {v}" for k, v in m["libraries"].items() if v)
+    lines = [
+        f"compliant bench ({res['mode']}), {m['date']}, compliant {m['compliant']} ({m['git_commit'] or 'no git'})",
+        f"machine: {m['cpu']}, {m['cpu_count']} cores, {m['platform']}; load average (1/5/15 min) "
+        f"{m['load_start']} at start, {m.get('load_end')} at end",
+        f"Python {m['python']}, {libs}; clock {m['clock']} (overhead {m['clock_overhead_ns']:.0f} ns, not subtracted)",
+        f"sampling: warm-up, blocks of {res['settings']['block']} until the last {res['settings']['stable_blocks']} "
+        f"block medians agree within {100 * res['settings']['tol']:g} % (max {res['settings']['max_samples']} samples, "
+        f"{res['settings']['budget_s']:g} s per row); n = samples per row",
+        "",
+    ]
+    S = res["sections"]
+    if "kinematics" in S:
+        lines += _timed_section(f"Kinematics ({S['kinematics']['robot']}), per call", S["kinematics"]) + [""]
+    if "dynamics" in S:
+        lines += _timed_section(f"Dynamics ({S['dynamics']['robot']}), per call", S["dynamics"]) + [""]
+    if "control" in S:
+        t = S["control"]["targets"]
+        lines += _timed_section(f"Controller step ({S['control']['robot']}); targets: median <= {t['x_floor']:g} x floor, "
+                                f"median < {t['median_us']:g} us, p99 < {t['p99_us']:g} us", S["control"], True) + [""]
+    if "cell" in S:
+        lines += _cell_section(S["cell"]) + [""]
+    if "end_to_end" in S:
+        lines += _e2e_section(S["end_to_end"]) + [""]
+    if "memory" in S:
+        lines += _memory_section(S["memory"]) + [""]
+    tg = res.get("targets", [])
+    if tg:
+        n_pass = sum(1 for x in tg if x["passed"])
+        lines.append(f"Targets: {n_pass} of {len(tg)} pass")
+        subjects = list(dict.fromkeys(x["subject"] for x in tg))
+        w = max(len(s) for s in subjects) + 2
+        for subj in subjects:
+            parts = [f"{x['metric']} {_f(x['value'], '{:.1f}')} {x['unit']} ({x['relation']} {x['limit']:g}): "
+                     f"{x['verdict']}" for x in tg if x["subject"] == subj]
+            lines.append(f"  {subj:<{w}}" + "; ".join(parts))
+    for name, err in res.get("errors", {}).items():
+        lines.append(f"section {name} FAILED: {err}")
+    return "\n".join(lines)
