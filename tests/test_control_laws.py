@@ -378,3 +378,19 @@ def test_interface_input_checks():
         ModelTerms(ROBOT, frame="elbow")
     with pytest.raises(ConfigError, match="kd"):
         TaskComputedTorque(ROBOT, {"kp": 100, "kd": 0})
+
+
+def test_joint_terms_match_model_terms_for_joint_control():
+    from compliant.control.terms import JointTerms, ModelTerms
+    from compliant.robots import rx160l
+
+    r = rx160l()
+    rng = np.random.default_rng(3)
+    jt, mt = JointTerms(r), ModelTerms(r)
+    for _ in range(5):
+        q, qd, y = rng.uniform(-1, 1, 6), rng.normal(size=6), rng.normal(size=6)
+        jt.update(q, qd)
+        mt.update(q, qd)
+        np.testing.assert_allclose(jt.h, mt.h, atol=1e-10)
+        np.testing.assert_allclose(jt.g, mt.g, atol=1e-10)
+        np.testing.assert_allclose(jt.M_times(y), mt.M_times(y), atol=1e-10)

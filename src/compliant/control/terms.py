@@ -120,3 +120,39 @@ class ModelTerms:
         A[np.diag_indices_from(A)] += self._lam2
         _, y, info = _dposv(A, b)
         return J.T @ (y.ravel() if y.ndim > 1 else y)
+
+
+class JointTerms:
+    """The joint-space part of `ModelTerms` only: M, h = C qd + g, g (no frame quantities).
+
+    For joint-space controllers (`JointComputedTorque`, `JointPID` with a
+    compensation without the contact term): crba + nonLinearEffects +
+    generalized gravity instead of computeAllTerms and the tip frame, about
+    half the cost. `J` is None, so a compensation with ``contact=True``
+    cannot use it.
+    """
+
+    J = None
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.n = robot.n
+        z = np.zeros(self.n)
+        self.update(z, z)
+
+    def update(self, q, qd, f_e=None) -> "JointTerms":
+        model, data = self.model, self.data
+        self.M = pin.crba(model, data, q)  # upper triangle authoritative, as ModelTerms.M
+        self.h = pin.nonLinearEffects(model, data, q, qd)
+        self.g = pin.computeGeneralizedGravity(model, data, q)
+        self.q = q
+        self.qd = qd
+        return self
+
+    def M_times(self, y, add=None) -> np.ndarray:
+        """M y (+ add) from the upper triangle of M (BLAS dsymv), (n,)."""
+        if add is None:
+            return _dsymv(1.0, self.M, y)
+        return _dsymv(1.0, self.M, y, 1.0, add)

@@ -164,6 +164,7 @@ class Cell:
         self._g_ball = m.geom("r1/ball").id
         self._g_plate = m.geom("plate").id if self.config.plate != "none" else None
         self._tool_L0 = self.robot1.tool.length(0.0)
+        self._f6 = np.zeros(6)
 
     # ------------------------------------------------------------------ reset
     def reset(self, q1=None, q2=None, seed: int | None = None) -> Reading:
@@ -317,10 +318,11 @@ class Cell:
         return -self.data.sensordata[a : a + 6]  # force and torque sensors are adjacent (checked in _index)
 
     # ------------------------------------------------------------------ ground truth
-    def truth(self) -> Truth:
+    def contact(self) -> tuple[np.ndarray, np.ndarray | None, bool]:
+        """Ground truth: force of the plate on the ball (3,) in W [N], contact point (or None), touching."""
         m, d = self.model, self.data
         f_W, p_W, touching = np.zeros(3), None, False
-        f6 = np.zeros(6)
+        f6 = self._f6
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom[0]), int(c.geom[1])
@@ -330,15 +332,26 @@ class Cell:
             f = c.frame.reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
             f_W += f if g2 == self._g_ball else -f
             p_W, touching = np.array(c.pos), True
+        return f_W, p_W, touching
+
+    def plate_pose(self) -> np.ndarray | None:
+        """Ground truth: (4, 4) plate frame (front-face centre) in W, or None without a plate."""
+        if self._site_plate is None:
+            return None
+        d = self.data
+        X_WP = np.eye(4)
+        X_WP[:3, :3] = d.site_xmat[self._site_plate].reshape(3, 3)
+        X_WP[:3, 3] = d.site_xpos[self._site_plate]
+        return X_WP
+
+    def truth(self) -> Truth:
+        m, d = self.model, self.data
+        f_W, p_W, touching = self.contact()
         x = float(d.qpos[self._q_spring])
         X_WE = np.eye(4)
         X_WE[:3, :3] = d.site_xmat[self._site_tip].reshape(3, 3)
         X_WE[:3, 3] = d.site_xpos[self._site_tip]
-        X_WP = None
-        if self._site_plate is not None:
-            X_WP = np.eye(4)
-            X_WP[:3, :3] = d.site_xmat[self._site_plate].reshape(3, 3)
-            X_WP[:3, 3] = d.site_xpos[self._site_plate]
+        X_WP = self.plate_pose()
         r2 = self.robot2 is not None
         return Truth(
             t=float(d.time),

@@ -29,6 +29,7 @@ from ..analysis.log import EXPERIMENT_COLUMNS, LOG_DIRNAME, LogWriter, read_log
 from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
 from ..control.safety import TripReason
+from ..control.terms import JointTerms
 from ..robots import rx160, rx160l
 from ..spatial import rot_to_euler
 from . import identify as ident_mod
@@ -78,6 +79,7 @@ class Experiment:
         self.r2 = rx160l()
         self.ctl1 = setup.robot1_control(cfg, self.r1)
         self.ctl2 = setup.robot2_control(cfg, self.r2, self.cell.plate_load_F())
+        self.terms2 = JointTerms(self.r2)  # robot 2 needs only M, h, g: no frame quantities
         self.kv1 = setup.velocity_estimator(cfg, self.r1)
         self.kv2 = setup.velocity_estimator(cfg, self.r2)
         self.wf = setup.wrench_filter(cfg)
@@ -110,6 +112,7 @@ class Experiment:
         m.t = t
         m.q[:] = q2
         m.qd[:] = self.kv2.step(q2)
+        m.terms = self.terms2.update(m.q, m.qd)
         r = self.ref2
         if self.q2_traj is not None and self.phases.t_circle is not None:
             q, qd, qdd = self.q2_traj.sample(t - self.phases.t_circle)
@@ -181,7 +184,6 @@ class Experiment:
         return t + self.T
 
     def _log(self, reading, t, phase, tr) -> None:
-        truth = self.cell.truth()
         T = self.terms
         eul = rot_to_euler(T.R)
         if tr is None:
@@ -192,8 +194,8 @@ class Experiment:
         if center is not None:
             e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
-        f_true[:3] = -truth.contact_force_W
-        X_WP = truth.X_WP
+        f_true[:3] = -self.cell.contact()[0]  # the tip exerts the opposite of the plate's force on the ball
+        X_WP = self.cell.plate_pose()
         self.log.append({
             "t": t, "phase": int(phase), "q": reading.q1, "qd_hat": self.m1.qd, "tau": self.tau1,
             "p_ref": p_ref, "p": T.p, "euler_ref": eul_ref, "euler": eul, "f_e": self.f_e, "f_true": f_true,
