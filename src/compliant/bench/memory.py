@@ -2,8 +2,10 @@
 
     python -m compliant.bench.memory EXPERIMENT [--tracemalloc] [--set KEY=VALUE ...]
 
-The child imports the package, records its resident set (the peak so far,
-``resource.getrusage(RUSAGE_SELF).ru_maxrss``), runs the experiment's loop
+The child imports the package, records its peak resident set so far
+(Linux: ``VmHWM`` of /proc/self/status; elsewhere
+``resource.getrusage(RUSAGE_SELF).ru_maxrss``, which on Linux can carry the
+parent's peak across fork/exec and is reported beside it), runs the experiment's loop
 (`runner.Experiment(...).run`, as `end_to_end` does) and records the peak
 again; with ``--tracemalloc`` it also reports the peak of Python-level
 allocations during the run (tracemalloc slows the run several times, so the
@@ -23,6 +25,24 @@ from pathlib import Path
 from ..errors import CompliantError
 
 
+def _proc_status_mb(key: str) -> float | None:
+    """VmHWM (peak RSS) / VmRSS of this process from /proc/self/status [MB]; None off Linux."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith(key + ":"):
+                return float(line.split()[1]) / 1024.0  # kB
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _peak_mb() -> float | None:
+    """Peak resident set of this process [MB]: VmHWM on Linux (ru_maxrss can carry the parent's
+    peak across fork/exec), else ru_maxrss."""
+    v = _proc_status_mb("VmHWM")
+    return v if v is not None else _maxrss_mb()
+
+
 def _maxrss_mb() -> float | None:
     try:
         import resource  # noqa: PLC0415
@@ -38,7 +58,7 @@ def child(name: str, overrides=(), trace: bool = False) -> dict:
     from compliant.tasks.experiments import load_config  # noqa: PLC0415
 
     cfg = load_config(name, overrides=list(overrides), seed=0)
-    out = {"experiment": name, "overrides": list(overrides), "rss_after_import_mb": _maxrss_mb()}
+    out = {"experiment": name, "overrides": list(overrides), "rss_after_import_mb": _peak_mb()}
     if trace:
         import tracemalloc  # noqa: PLC0415
 
@@ -53,7 +73,8 @@ def child(name: str, overrides=(), trace: bool = False) -> dict:
         cur, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         out["tracemalloc_peak_mb"] = peak / 1e6
-    out["peak_rss_mb"] = _maxrss_mb()
+    out["peak_rss_mb"] = _peak_mb()
+    out["ru_maxrss_mb"] = _maxrss_mb()
     out["sim_time_s"] = m["sim_time_s"]
     out["log_on_disk_mb"] = log_mb
     out["tracemalloc"] = bool(trace)
@@ -73,7 +94,7 @@ def measure(name: str = "task2-parallel", overrides=(), trace: bool = False, tim
         raise CompliantError(f"memory benchmark child {' '.join(cmd[2:])!r} failed (exit {p.returncode}): "
                              + " | ".join(tail))
     res = json.loads(p.stdout.strip().splitlines()[-1])
-    res["method"] = ("fresh subprocess; resource.getrusage ru_maxrss after import and after the run"
+    res["method"] = ("fresh subprocess; peak resident set (Linux VmHWM, else ru_maxrss) after import and after the run"
                      + ("; tracemalloc peak of Python allocations during the run" if trace else ""))
     return res
 

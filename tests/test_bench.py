@@ -1,0 +1,205 @@
+"""The bench machinery on tiny repetition counts: structure, attribution and bookkeeping, never timing values."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+
+import pytest
+
+from compliant import bench
+from compliant.bench import end_to_end, memory, profiling, report, timing
+from compliant.bench.markdown import to_markdown
+from compliant.errors import CompliantError, ConfigError
+
+# a short task-2 run: no identification, a 5 mm circle at 0.1 m/s (about 1.5 s simulated)
+SHORT = ["identification.enabled=false", "circle.radius_m=0.005", "circle.peak_speed_mps=0.1",
+         "task.start_distance_m=0.005", "task.approach_speed_mps=0.05", "task.force_ramp_s=0.2", "task.settle_s=0"]
+TIMING_KEYS = {"median_us", "p99_us", "mean_us", "min_us", "n", "blocks", "spread", "stable"}
+
+
+def test_time_call_prepares_every_call_and_orders_statistics():
+    seen, calls = [], []
+    t = timing.time_call(lambda: calls.append(1), seen.append, timing.TINY)
+    assert len(seen) == len(calls)  # prepare(i) before every call, warm-up included
+    assert seen == list(range(len(seen)))
+    assert len(calls) == timing.TINY.warmup_min + t.n
+    assert 0 < t.n <= timing.TINY.max_samples
+    assert t.min_us <= t.median_us <= t.p99_us
+    assert set(t.as_dict()) == TIMING_KEYS
+
+
+def test_run_cases_ratio_is_median_over_floor_and_floor_must_come_first():
+    cases = [timing.Case("floor", lambda: None, role="floor"), timing.Case("api", lambda: sum(range(50)), floor="floor")]
+    rows = timing.run_cases(cases, timing.TINY)
+    assert [r["name"] for r in rows] == ["floor", "api"]
+    assert rows[0]["x_floor"] is None
+    assert rows[1]["x_floor"] == pytest.approx(rows[1]["median_us"] / rows[0]["median_us"])
+    with pytest.raises(ConfigError, match="floor 'missing'"):
+        timing.run_cases([timing.Case("api", lambda: None, floor="missing")], timing.TINY)
+
+
+def test_machine_info_names_versions_load_and_clock():
+    m = timing.machine_info()
+    for k in ("cpu", "cpu_count", "python", "libraries", "load_start", "clock_overhead_ns", "date"):
+        assert k in m
+    assert {"numpy", "scipy", "pinocchio", "mujoco"} <= set(m["libraries"])
+    assert m["libraries"]["pinocchio"] and m["libraries"]["mujoco"]
+
+
+@pytest.fixture(scope="module")
+def micro():
+    """Every per-call and cell section on tiny counts (structure only)."""
+    return bench.run(quick=True, sections=("kinematics", "dynamics", "control", "cell"), settings=timing.TINY)
+
+
+def test_sections_rows_and_floors_are_consistent(micro):
+    assert not micro["errors"], micro.get("errors_traceback")
+    assert set(micro["sections"]) == {"kinematics", "dynamics", "control", "cell"}
+    for name in ("kinematics", "dynamics", "control"):
+        rows = micro["sections"][name]["rows"]
+        names = [r["name"] for r in rows]
+        assert len(names) == len(set(names))
+        for i, r in enumerate(rows):
+            assert TIMING_KEYS <= set(r) and r["n"] > 0
+            if r["floor"] is not None:
+                assert r["floor"] in names[:i]  # compared with a row of the same run, timed before it
+                assert rows[names.index(r["floor"])]["role"] == "floor"
+                assert r["x_floor"] is not None
+    kin = {r["name"] for r in micro["sections"]["kinematics"]["rows"]}
+    assert {"fkine(q)", "jacob0(q)", "ikine(X, q_near)"} <= kin
+    dyn = " ".join(r["name"] for r in micro["sections"]["dynamics"]["rows"])
+    for call in ("rne(", "inertia(", "task_inertia(", "pin.rnea", "pin.crba"):
+        assert call in dyn
+
+
+def test_control_has_every_scheme_with_targets(micro):
+    ctrl = micro["sections"]["control"]
+    steps = [r for r in ctrl["rows"] if r["role"] == "step"]
+    joined = " ".join(r["name"] for r in steps)
+    for scheme in ("JointPID", "TaskPID", "JointComputedTorque", "TaskComputedTorque", "ForceControl",
+                   "HybridControl", "ImpedanceControl", "ParallelControl"):
+        assert scheme in joined
+    for r in steps:
+        assert set(r["targets"]) == {"x_floor", "median_us", "p99_us"}
+        assert (r["targets"]["x_floor"] is None) == (r["floor"] is None)
+    # three targets per scheme with a floor, two for the bare joint PID
+    tg = micro["targets"]
+    expected = sum(3 if r["floor"] else 2 for r in steps)
+    assert len(tg) == expected
+    assert all(t["verdict"].startswith("PASS" if t["passed"] else "MISS") for t in tg)
+
+
+def test_cell_rows_are_ratios_to_bare_mj_step(micro):
+    c = micro["sections"]["cell"]
+    assert c["rows"][0]["x_floor"] == 1.0 and "mj_step" in c["rows"][0]["name"]
+    for r in c["rows"]:
+        assert r["x_floor"] == pytest.approx(r["ms_per_sim_s"] / c["rows"][0]["ms_per_sim_s"])
+        assert r["real_time_factor"] == pytest.approx(1e3 / r["ms_per_sim_s"])
+    assert c["substeps"] * c["physics_dt_s"] == pytest.approx(c["control_period_s"])
+
+
+def test_report_json_and_markdown_render(micro):
+    text = bench.format_report(micro)
+    for title in ("Kinematics", "Dynamics", "Controller step", "Simulated cell", "Targets:", "load average"):
+        assert title in text
+    md = to_markdown(micro)
+    assert "| call | median us |" in md and "**Targets**" in md
+    assert json.loads(json.dumps(micro))["mode"] == "quick"
+
+
+def test_targets_verdicts():
+    lo = report._target("s", "median", 30.0, 50.0, "us", "<")
+    hi = report._target("s", "median", 80.0, 50.0, "us", "<")
+    rtf = report._target("e", "real-time factor", 10.0, 40.0, "x", ">=")
+    assert lo["passed"] and lo["factor"] == pytest.approx(50 / 30)
+    assert not hi["passed"] and "1.60x over" in hi["verdict"]
+    assert not rtf["passed"] and "4.00x short" in rtf["verdict"]
+    assert report._target("s", "x", None, 1.5, "x", "<=")["passed"] is None
+
+
+def test_unknown_section_refused():
+    with pytest.raises(ConfigError, match="unknown bench section"):
+        bench.run(sections=("kinematics", "warp-drive"), settings=timing.TINY)
+
+
+# ---------------------------------------------------------------------- attribution
+def _fr(mod, fn):
+    return (mod, fn, f"/x/{mod.replace('.', '/')}.py", 1)
+
+
+def test_category_rules():
+    c = profiling.category_of
+    assert c("compliant.sim.cell", "step") == "physics"
+    assert c("mujoco", "x") == "physics"
+    assert c("compliant.control.terms", "update") == "control"
+    assert c("compliant.sensors.filters", "step") == "estimation"
+    assert c("compliant.analysis.log", "append") == "logging"
+    assert c("compliant.tasks.runner", "_log") == "logging"
+    assert c("compliant.tasks.phases", "update") == "reference"
+    assert c("compliant.tasks.runner", "_advance") == "orchestration"
+    assert c("numpy.linalg", "solve") is None and c("compliant.spatial.euler", "rot_to_euler") is None
+
+
+def test_sampler_attributes_helpers_to_callers_and_log_context_wins():
+    s = profiling.Sampler(0.001)
+    loop = [_fr("compliant.tasks.runner", "_advance"), _fr("compliant.tasks.runner", "task"),
+            _fr("compliant.tasks.runner", "run")]
+    s.stacks = Counter({
+        # numpy inside the controller's model update: control
+        tuple([_fr("numpy.core", "dot"), _fr("compliant.control.terms", "update")] + loop): 6,
+        # physics
+        tuple([_fr("compliant.sim.cell", "step")] + loop): 3,
+        # the cell's truth read for the log row: logging, not physics
+        tuple([_fr("compliant._check", "vec"), _fr("compliant.sim.cell", "truth"),
+               _fr("compliant.tasks.runner", "_log")] + loop): 1,
+        # setup, outside the loop
+        (_fr("compliant.sim.cell", "__init__"), _fr("compliant.tasks.runner", "__init__")): 5,
+    })
+    out = s.summary()
+    assert out["samples_loop"] == 10 and out["samples_outside_loop"] == 5
+    assert out["shares"]["control"] == pytest.approx(0.6)
+    assert out["shares"]["physics"] == pytest.approx(0.3)
+    assert out["shares"]["logging"] == pytest.approx(0.1)
+    assert math.fsum(out["shares"].values()) == pytest.approx(1.0)
+    own = {h["function"]: h for h in out["hot_own"]}
+    assert own["compliant/control/terms.py:update"]["share"] == pytest.approx(0.6)
+    assert own["compliant/sim/cell.py:truth"]["category"] == "logging"
+    incl = {h["function"]: h["share"] for h in out["hot_inclusive"]}
+    assert incl["compliant/tasks/runner.py:_advance"] == pytest.approx(1.0)
+    assert "compliant/tasks/runner.py:task" not in incl
+
+
+# ---------------------------------------------------------------------- end to end and memory (short runs)
+def test_end_to_end_short_run_structure():
+    r = end_to_end.bench_experiment("task2-parallel", clean_runs=0, overrides=SHORT)
+    run = r["sampled_run"]
+    assert run["cycles"] == round(run["sim_time_s"] / run["control_period_s"])
+    assert run["real_time_factor"] == pytest.approx(run["sim_time_s"] / run["wall_time_s"])
+    assert r["real_time_factor"] == run["real_time_factor"] and r["rtf_runs"] == [run["real_time_factor"]]
+    p = r["profile"]
+    assert p["samples_loop"] > 0
+    assert set(p["shares"]) <= set(profiling.ORDER)
+    assert math.fsum(p["shares"].values()) == pytest.approx(1.0)
+    assert sum(r["us_per_cycle"].values()) == pytest.approx(r["wall_us_per_cycle"])
+    assert all("function" in h and "share" in h for h in p["hot_own"])
+
+
+def test_memory_child_reports_peaks():
+    m = memory.measure("task2-parallel", overrides=SHORT)
+    assert m["peak_rss_mb"] >= m["rss_after_import_mb"] > 0
+    assert m["sim_time_s"] > 0 and m["log_on_disk_mb"] > 0 and m["tracemalloc"] is False
+    with pytest.raises(CompliantError, match="memory benchmark child"):
+        memory.measure("no-such-experiment")
+
+
+def test_cli_bench_wiring(monkeypatch):
+    from compliant import cli
+
+    args = cli._parser().parse_args(["bench", "--quick", "--json", "out.json"])
+    assert args.cmd == "bench" and args.quick and args.json == "out.json"
+    got = {}
+    monkeypatch.setattr("compliant.bench.main", lambda **kw: got.update(kw) or 0)
+    assert cli.main(["bench", "--quick", "--json", "out.json"]) == 0
+    assert got == {"quick": True, "json_path": "out.json"}
