@@ -115,3 +115,12 @@ def test_overrides_at_the_edges_of_their_ranges_run_stably(tmp_path, name, sets)
     assert m["completed"] and not [e for e in m["safety_events"] if e["trip"]]
     assert m["contact_lost_s"] == 0.0
     assert m["force_error_n"]["mean"] <= 3.0 and m["position_error_mm"]["mean"] <= 2.0
+
+
+def test_tuning_report_in_metrics_and_z2_at_the_sampled_stability_limit(runs):
+    """Table 4.3: Z1 11.95 rad/s / 0.12, Z2 37.8 / 0.04 (on the 250 Hz stability boundary), Z3 24.5 / 0.12."""
+    tz = {n: runs[n].metrics["tuning"]["y"] for n in ("task2-parallel", "task2-z2", "task2-z3")}
+    assert tz["task2-parallel"]["wn_rad_s"] == pytest.approx(11.95, abs=0.01) and tz["task2-parallel"]["zeta"] == pytest.approx(0.12, abs=0.005)
+    assert tz["task2-z2"]["wn_rad_s"] == pytest.approx(37.8, abs=0.05) and not tz["task2-z2"]["stable"]
+    assert tz["task2-z3"]["wn_rad_s"] == pytest.approx(24.5, abs=0.05)
+    assert "y" not in runs["task1-hybrid"].metrics["tuning"]  # force-controlled axis: no position loop

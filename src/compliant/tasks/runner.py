@@ -283,6 +283,7 @@ class Experiment:
         metrics["torque_saturations"] = int(self.cell.counters["tau1_saturated"].sum())
         if self.phases.t_switch is not None:
             metrics["contact_at_s"] = float(self.phases.t_switch)
+        metrics["tuning"] = setup.tuning_report(cfg)
         self.log_data = log
         return metrics
 

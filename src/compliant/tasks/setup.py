@@ -191,3 +191,19 @@ def expected_duration_s(cfg: dict) -> float:
     approach = cfg["task.start_distance_m"] / cfg["task.approach_speed_mps"] + 0.5
     circle = 1.875 * 2 * math.pi * cfg["circle.radius_m"] / cfg["circle.peak_speed_mps"]
     return ident + approach + cfg["task.force_ramp_s"] + circle
+
+
+def tuning_report(cfg: dict) -> dict:
+    """Per-axis w_n, zeta and what the sampled loop keeps of them for the run's motion gains (issue 6 item 10)."""
+    from ..control.tuning import impedance_axes, pd_axes  # noqa: PLC0415
+
+    T = cfg["control.period_s"]
+    if cfg["experiment.scheme"] == "hybrid":
+        axes = pd_axes(cfg["gains.hybrid.kp"], cfg["gains.hybrid.kd"], T, warn=False)
+        S = cfg["gains.hybrid.selection"]
+        axes = [a for a, s in zip(axes, S) if s > 0]  # the force-controlled axes have no position loop
+    else:
+        g = parallel_gains(cfg)
+        axes = impedance_axes({"Lambda": g["Lambda"], "B": g["B"], "K": g["K"]}, T, warn=False)
+    return {a.axis: {"wn_rad_s": a.wn, "zeta": a.zeta, "zeta_sampled": a.zeta_sampled, "stable": a.stable,
+                     "warning": a.warning} for a in axes}

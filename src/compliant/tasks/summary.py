@@ -44,6 +44,9 @@ def side_by_side(results: list[tuple[str, dict]], thesis: dict) -> str:
     for name, m in results:
         for e in m.get("safety_events") or []:
             lines.append(f"  {name}: safety event {e}")
+        for axis, a in (m.get("tuning") or {}).items():
+            if a.get("warning"):
+                lines.append(f"  {name}: tuning: {a['warning']}")
         rtf = m.get("sim_time_s", 0) / m["wall_time_s"] if m.get("wall_time_s") else None
         lines.append(f"  {name}: {_f(m.get('sim_time_s'), '{:.1f}')} s simulated in {_f(m.get('wall_time_s'), '{:.1f}')} s wall ({_f(rtf, '{:.0f}')}x real time)")
     return "\n".join(lines)
