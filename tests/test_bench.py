@@ -31,7 +31,8 @@ def test_time_call_prepares_every_call_and_orders_statistics():
 
 
 def test_run_cases_ratio_is_median_over_floor_and_floor_must_come_first():
-    cases = [timing.Case("floor", lambda: None, role="floor"), timing.Case("api", lambda: sum(range(50)), floor="floor")]
+    cases = [timing.Case("floor", lambda: None, role="floor"),
+             timing.Case("api", lambda: sum(range(50)), floor="floor")]
     rows = timing.run_cases(cases, timing.TINY)
     assert [r["name"] for r in rows] == ["floor", "api"]
     assert rows[0]["x_floor"] is None
@@ -203,3 +204,22 @@ def test_cli_bench_wiring(monkeypatch):
     monkeypatch.setattr("compliant.bench.main", lambda **kw: got.update(kw) or 0)
     assert cli.main(["bench", "--quick", "--json", "out.json"]) == 0
     assert got == {"quick": True, "json_path": "out.json"}
+
+
+@pytest.mark.parametrize("script, argv", [
+    ("bench_kinematics.py", ["--reps", "5", "--rounds", "1"]),
+    ("bench_dynamics.py", ["--repeat", "5"]),
+    ("bench_control.py", ["--samples", "5"]),
+    ("bench_cell.py", ["--seconds", "0.02", "--repeat", "1"]),
+])
+def test_benchmark_scripts_keep_their_cli(script, argv, tmp_path, capsys):
+    import runpy
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / script
+    mod = runpy.run_path(str(path), run_name="bench_script")
+    out = tmp_path / "r.json"
+    mod["main"](argv + ["--json", str(out)])
+    data = json.loads(out.read_text())
+    assert "meta" in data and data["rows"]
+    assert "floor" in capsys.readouterr().out

@@ -11,7 +11,10 @@ the homes (no contact). Rows, each per simulated second:
   adds (per-physics-step friction correction and tool spring, the
   per-period ``mj_forward``, encoders, F/T model, counters);
 * ``plant + truth()``: the same plus the ground-truth read the runner's log
-  takes every period.
+  takes every period;
+* ``plant, robot 2 on its hold``: robot 2 driven by the cell's own joint
+  hold (`Cell.hold_robot2`: Pinocchio M(q) and g(q) every period) instead of
+  written torques.
 
 Best and median of `wall_repeats` runs are reported; ratios use the best.
 """
@@ -23,16 +26,17 @@ import mujoco
 from .timing import QUICK, Settings, time_wall
 
 
-def _cell(experiment: str = "task2-parallel"):
+def _cell(experiment: str = "task2-parallel", overrides=()):
     from ..tasks import setup  # noqa: PLC0415
     from ..tasks.experiments import load_config  # noqa: PLC0415
 
-    cfg = load_config(experiment, seed=0)
+    cfg = load_config(experiment, overrides=list(overrides), seed=0)
     return setup.build_cell(cfg, 0), cfg
 
 
-def run(settings: Settings = QUICK, experiment: str = "task2-parallel", progress=None) -> dict:
-    cell, cfg = _cell(experiment)
+def run(settings: Settings = QUICK, experiment: str = "task2-parallel", overrides=(), progress=None) -> dict:
+    """Rows per simulated second; `overrides` are `--set` items (e.g. control.physics_dt_s=0.0005)."""
+    cell, cfg = _cell(experiment, overrides)
     m, d = cell.model, cell.data
     dt, T = cfg["control.physics_dt_s"], cfg["control.period_s"]
     seconds = settings.sim_seconds
@@ -62,9 +66,21 @@ def run(settings: Settings = QUICK, experiment: str = "task2-parallel", progress
             cell.step()
             cell.truth()
 
+    def plant_hold():
+        cell.reset()
+        cell.hold_robot2()
+        try:
+            for _ in range(n_ctrl):
+                cell.read()
+                cell.write(tau1)
+                cell.step()
+        finally:
+            cell.hold_robot2(on=False)
+
     rows = []
     for name, fn in (("physics only (bare mj_step)", physics), ("plant interface (read/write/step)", plant),
-                     ("plant interface + truth() (as logged)", plant_truth)):
+                     ("plant interface + truth() (as logged)", plant_truth),
+                     ("plant interface, robot 2 on its joint hold", plant_hold)):
         if progress is not None:
             progress(name)
         w = time_wall(fn, settings.wall_repeats)

@@ -65,6 +65,7 @@ class Loop:
         self.r = Reference(p=X0[:3, 3], R=X0[:3, :3], v=np.full(6, 0.01), a=np.full(6, 0.1),
                            f_d=[0, 30, 0, 0, 0, 0], S=np.array([1, 0, 1, 1, 1, 1.0]))
         self.rj = Reference.joint(self.Q[0], self.Qd[0], np.zeros(6))
+        self.tick = 0
 
     def __call__(self, i: int) -> None:
         j = i % self.k
@@ -73,7 +74,8 @@ class Loop:
         m.q[:] = self.Q[j]
         m.qd[:] = self.Qd[j]
         m.f_e[:] = self.F[j]
-        m.t = i * 0.004
+        self.tick += 1
+        m.t = self.tick * 0.004  # always advancing across rows (the safety supervisor checks it)
         r.p[:] = self.X[n][:3, 3]
         r.R[:] = self.X[n][:3, :3]
         self.rj.q[:] = self.Q[n]
@@ -136,7 +138,7 @@ def floors(robot, s: Loop) -> list[Case]:
             Case(F_G, g, s, role="floor", note=FLOOR_TEXT[F_G])]
 
 
-def parts(robot, s: Loop) -> list[Case]:
+def parts(robot, s: Loop, sup: SafetySupervisor | None = None) -> list[Case]:
     """Pieces of a step and of the cycle around it (for the profile; no target)."""
     terms = ModelTerms(robot)
     terms_ns = ModelTerms(robot, spring_tool=False)
@@ -144,7 +146,7 @@ def parts(robot, s: Loop) -> list[Case]:
     pe, st = PoseError("euler"), ControllerState.zeros(6)
     kv = KalmanVelocity.for_robot(robot)
     kw = KalmanWrench(0.004)
-    sup = SafetySupervisor(robot)
+    sup = SafetySupervisor(robot) if sup is None else sup
     tau0 = np.zeros(6)
     b = np.ones(6)
     m, r = s.m, s.r
@@ -158,22 +160,25 @@ def parts(robot, s: Loop) -> list[Case]:
         Case("ModelTerms.solve_J", lambda: terms_ns.solve_J(b), s, role=P),
         Case("estimator: KalmanVelocity.step", lambda: kv.step(m.q), s, role=P),
         Case("estimator: KalmanWrench.step", lambda: kw.step(m.f_e), s, role=P),
-        Case("safety: SafetySupervisor.check", lambda: sup.check(m, tau0), s, role=P),
+        Case("safety: SafetySupervisor.check", lambda: sup.check(m, tau0), s, role=P,
+             note="healthy path (run() records if it tripped)"),
     ]
 
 
-def cases(robot=None) -> list[Case]:
+def cases(robot=None, sup: SafetySupervisor | None = None) -> list[Case]:
     robot = rx160() if robot is None else robot
     s = Loop(robot)
     out = floors(robot, s)
     for name, c, floor, task in schemes(robot):
         ref = s.r if task else s.rj
         out.append(Case(name, (lambda c=c, ref=ref: c.step(s.m, ref)), s, floor, role="step"))
-    return out + parts(robot, s)
+    return out + parts(robot, s, sup)
 
 
 def run(settings: Settings = QUICK, progress=None) -> dict:
-    rows = run_cases(cases(), settings, progress)
+    robot = rx160()
+    sup = SafetySupervisor(robot)
+    rows = run_cases(cases(robot, sup), settings, progress)
     for row in rows:
         if row["role"] == "step":
             row["targets"] = {
@@ -182,4 +187,5 @@ def run(settings: Settings = QUICK, progress=None) -> dict:
                 "p99_us": row["p99_us"] < TARGET_P99_US,
             }
     return {"robot": "RX160", "states": 64, "floors": dict(FLOOR_TEXT), "rows": rows,
+            "supervisor_tripped": bool(sup.tripped),
             "targets": {"x_floor": TARGET_X_FLOOR, "median_us": TARGET_MEDIAN_US, "p99_us": TARGET_P99_US}}

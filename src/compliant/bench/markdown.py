@@ -53,7 +53,8 @@ def to_markdown(res: dict, command: str | None = None) -> str:
                 + "; ".join(f"*{k}* = {v}" for k, v in c["floors"].items()) + ".", ""] + _calls(c, steps=True)
     if "cell" in S:
         c = S["cell"]
-        out += [f"**Simulated cell** ({c['experiment_cell']} cell, nv = {c['nv']}, dt = {c['physics_dt_s'] * 1e3:g} ms, "
+        dt_ms = c["physics_dt_s"] * 1e3
+        out += [f"**Simulated cell** ({c['experiment_cell']} cell, nv = {c['nv']}, dt = {dt_ms:g} ms, "
                 f"{c['substeps']} physics steps per control period, at rest), per simulated second:", ""]
         out += _table(["", "ms / sim s", "x floor", "real-time factor"],
                       [[r["name"], _f(r["ms_per_sim_s"]), _f(r["x_floor"]), _f(r["real_time_factor"], "{:.1f}x")]

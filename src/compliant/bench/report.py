@@ -87,7 +87,8 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
         lim = sec["targets_rtf"].get(run["experiment"])
         rtfs = ", ".join(f"{x:.1f}" for x in run["rtf_runs"])
         lines.append(f"  {run['experiment']}: {run['real_time_factor']:.1f}x real time ({run['rtf_from']}: {rtfs})"
-                     + (f"; target >= {lim:g}x" if lim else "") + f"; sampled run {run['sampled_run']['real_time_factor']:.1f}x")
+                     + (f"; target >= {lim:g}x" if lim else "")
+                     + f"; sampled run {run['sampled_run']['real_time_factor']:.1f}x")
         lines.append(f"    {run['sim_time_s']:.1f} s simulated, {run['cycles']} control cycles, "
                      f"{run['wall_us_per_cycle']:.0f} us wall per cycle (40x real time needs "
                      f"{1e6 * run['control_period_s'] / 40:.0f} us)")
@@ -103,7 +104,8 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
             lines.append(f"    cProfile, top own time ({cp['method']}):")
             for h in cp["top_own"][:top]:
                 cpc = _f(h["calls_per_cycle"], "{:.2f}")
-                lines.append(f"      {100 * h['own_share']:>5.1f} %  {h['calls']:>8d} calls ({cpc}/cycle)  {h['function']}")
+                lines.append(f"      {100 * h['own_share']:>5.1f} %  {h['calls']:>8d} calls ({cpc}/cycle)  "
+                             f"{h['function']}")
     return lines
 
 
@@ -136,8 +138,9 @@ def format_report(res: dict) -> str:
         lines += _timed_section(f"Dynamics ({S['dynamics']['robot']}), per call", S["dynamics"]) + [""]
     if "control" in S:
         t = S["control"]["targets"]
-        lines += _timed_section(f"Controller step ({S['control']['robot']}); targets: median <= {t['x_floor']:g} x floor, "
-                                f"median < {t['median_us']:g} us, p99 < {t['p99_us']:g} us", S["control"], True) + [""]
+        title = (f"Controller step ({S['control']['robot']}); targets: median <= {t['x_floor']:g} x floor, "
+                 f"median < {t['median_us']:g} us, p99 < {t['p99_us']:g} us")
+        lines += _timed_section(title, S["control"], True) + [""]
     if "cell" in S:
         lines += _cell_section(S["cell"]) + [""]
     if "end_to_end" in S:

@@ -6,8 +6,8 @@ the next of a set of cycled states in place, as a real-time loop
 overwrites its buffers). Samples are taken in blocks; sampling stops once
 the medians of the last `stable_blocks` blocks agree within `tol`
 (relative), or at `max_samples`, or when the row's time budget is spent,
-whichever comes first. The reported median and 99th percentile are over
-all samples of the row; `spread` is the relative spread (max - min) /
+whichever comes first (``adaptive=False``: always `max_samples`). The
+reported median and 99th percentile are over all samples of the row; `spread` is the relative spread (max - min) /
 median of the last block medians, a measure of how settled the median is.
 
 Timer overhead (two back-to-back clock reads, a few tens of ns) is *not*
@@ -48,6 +48,7 @@ class Settings:
     budget_s: float = 1.0        # wall time per row (sampling), soft limit
     wall_repeats: int = 5        # repeats of wall-clock measurements (cell), best and median reported
     sim_seconds: float = 2.0     # simulated seconds per cell measurement
+    adaptive: bool = True        # False: always take max_samples (fixed counts); `stable` still reported
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -96,7 +97,6 @@ def time_call(fn, prepare=None, settings: Settings = QUICK) -> Timing:
     samples: list[np.ndarray] = []
     medians: list[float] = []
     n = 0
-    stable = False
     budget_end = time.perf_counter() + s.budget_s
     gc.collect()
     gc.disable()
@@ -104,7 +104,8 @@ def time_call(fn, prepare=None, settings: Settings = QUICK) -> Timing:
         while n < s.max_samples:
             k = min(s.block, s.max_samples - n)
             buf = np.empty(k)
-            deadline = ns() + int(2e9 * s.budget_s)  # a stalled block (machine busy) ends early
+            # a stalled block (machine busy) ends early in adaptive mode
+            deadline = ns() + int(2e9 * s.budget_s) if s.adaptive else float("inf")
             for j in range(k):
                 prep(i)
                 t0 = ns()
@@ -118,13 +119,12 @@ def time_call(fn, prepare=None, settings: Settings = QUICK) -> Timing:
             n += buf.size
             samples.append(buf)
             medians.append(float(np.median(buf)))
-            if len(medians) >= max(s.min_blocks, s.stable_blocks):
+            if s.adaptive and len(medians) >= max(s.min_blocks, s.stable_blocks):
                 last = medians[-s.stable_blocks:]
                 mid = statistics.median(last)
                 if mid > 0 and (max(last) - min(last)) / mid <= s.tol:
-                    stable = True
                     break
-            if time.perf_counter() > budget_end and len(medians) >= s.min_blocks:
+            if s.adaptive and time.perf_counter() > budget_end and len(medians) >= s.min_blocks:
                 break
     finally:
         gc.enable()
@@ -132,8 +132,9 @@ def time_call(fn, prepare=None, settings: Settings = QUICK) -> Timing:
     last = medians[-s.stable_blocks:]
     mid = statistics.median(last)
     spread = (max(last) - min(last)) / mid if mid > 0 else 0.0
+    stable = len(medians) >= s.stable_blocks and spread <= s.tol
     return Timing(float(np.median(t)), float(np.percentile(t, 99)), float(t.mean()), float(t.min()),
-                  int(t.size), len(medians), float(spread), stable)
+                  int(t.size), len(medians), float(spread), bool(stable))
 
 
 def time_wall(fn, repeats: int) -> dict:
