@@ -126,8 +126,8 @@ def test_unknown_section_refused():
 
 
 # ---------------------------------------------------------------------- attribution
-def _fr(mod, fn):
-    return (mod, fn, f"/x/{mod.replace('.', '/')}.py", 1)
+def _fr(mod, fn, line=1):
+    return (mod, fn, f"Cls.{fn}", f"/x/{mod.replace('.', '/')}.py", 1, line)
 
 
 def test_category_rules():
@@ -151,7 +151,7 @@ def test_sampler_attributes_helpers_to_callers_and_log_context_wins():
         # numpy inside the controller's model update: control
         tuple([_fr("numpy.core", "dot"), _fr("compliant.control.terms", "update")] + loop): 6,
         # physics
-        tuple([_fr("compliant.sim.cell", "step")] + loop): 3,
+        tuple([_fr("compliant.sim.cell", "step", 7)] + loop): 3,
         # the cell's truth read for the log row: logging, not physics
         tuple([_fr("compliant._check", "vec"), _fr("compliant.sim.cell", "truth"),
                _fr("compliant.tasks.runner", "_log")] + loop): 1,
@@ -165,11 +165,13 @@ def test_sampler_attributes_helpers_to_callers_and_log_context_wins():
     assert out["shares"]["logging"] == pytest.approx(0.1)
     assert math.fsum(out["shares"].values()) == pytest.approx(1.0)
     own = {h["function"]: h for h in out["hot_own"]}
-    assert own["compliant/control/terms.py:update"]["share"] == pytest.approx(0.6)
-    assert own["compliant/sim/cell.py:truth"]["category"] == "logging"
+    assert own["compliant/control/terms.py:Cls.update"]["share"] == pytest.approx(0.6)
+    assert own["compliant/sim/cell.py:Cls.truth"]["category"] == "logging"
     incl = {h["function"]: h["share"] for h in out["hot_inclusive"]}
-    assert incl["compliant/tasks/runner.py:_advance"] == pytest.approx(1.0)
-    assert "compliant/tasks/runner.py:task" not in incl
+    assert incl["compliant/tasks/runner.py:Cls._advance"] == pytest.approx(1.0)
+    assert "compliant/tasks/runner.py:Cls.task" not in incl
+    lines = {h["line"]: h["share"] for h in out["hot_lines"]}
+    assert lines["compliant/sim/cell.py:7"] == pytest.approx(0.3)
 
 
 # ---------------------------------------------------------------------- end to end and memory (short runs)

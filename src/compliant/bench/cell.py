@@ -10,8 +10,8 @@ the homes (no contact). Rows, each per simulated second:
   control rate with constant static torques: adds exactly what the plant
   adds (per-physics-step friction correction and tool spring, the
   per-period ``mj_forward``, encoders, F/T model, counters);
-* ``plant + truth()``: the same plus the ground-truth read the runner's log
-  takes every period;
+* ``plant + ground truth as logged``: the same plus the ground-truth reads
+  the runner's log takes every period (``contact()`` and ``plate_pose()``);
 * ``plant, robot 2 on its hold``: robot 2 driven by the cell's own joint
   hold (`Cell.hold_robot2`: Pinocchio M(q) and g(q) every period) instead of
   written torques.
@@ -60,11 +60,16 @@ def run(settings: Settings = QUICK, experiment: str = "task2-parallel", override
 
     def plant_truth():
         cell.reset()
+        direct = hasattr(cell, "contact") and hasattr(cell, "plate_pose")
         for _ in range(n_ctrl):
             cell.read()
             cell.write(tau1, tau2)
             cell.step()
-            cell.truth()
+            if direct:  # what the runner's log reads
+                cell.contact()
+                cell.plate_pose()
+            else:
+                cell.truth()
 
     def plant_hold():
         cell.reset()
@@ -79,7 +84,7 @@ def run(settings: Settings = QUICK, experiment: str = "task2-parallel", override
 
     rows = []
     for name, fn in (("physics only (bare mj_step)", physics), ("plant interface (read/write/step)", plant),
-                     ("plant interface + truth() (as logged)", plant_truth),
+                     ("plant interface + ground truth as logged", plant_truth),
                      ("plant interface, robot 2 on its joint hold", plant_hold)):
         if progress is not None:
             progress(name)

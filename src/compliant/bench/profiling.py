@@ -63,7 +63,11 @@ def category_of(module: str, function: str) -> str | None:
 
 
 class Sampler:
-    """Context manager sampling the main thread's stack every `interval` s of wall time (SIGALRM)."""
+    """Context manager sampling the main thread's stack every `interval` s of wall time (SIGALRM).
+
+    `stacks` counts tuples of frames, innermost first; a frame is
+    ``(module, name, qualname, file, first_line, line)``.
+    """
 
     def __init__(self, interval: float = 0.001):
         if not hasattr(signal, "setitimer"):
@@ -71,7 +75,7 @@ class Sampler:
 
             raise ConfigError("the sampling profiler needs signal.setitimer (POSIX); not available here")
         self.interval = float(interval)
-        self.stacks: Counter = Counter()  # tuple of (module, function, file, line) innermost first -> count
+        self.stacks: Counter = Counter()
         self._old = None
 
     def _handler(self, signum, frame) -> None:
@@ -79,7 +83,8 @@ class Sampler:
         f = frame
         while f is not None:
             co = f.f_code
-            out.append((f.f_globals.get("__name__", "?"), co.co_name, co.co_filename, co.co_firstlineno))
+            out.append((f.f_globals.get("__name__", "?"), co.co_name, getattr(co, "co_qualname", co.co_name),
+                        co.co_filename, co.co_firstlineno, f.f_lineno))
             f = f.f_back
         self.stacks[tuple(out)] += 1
 
@@ -94,54 +99,58 @@ class Sampler:
 
     # ------------------------------------------------------------------ summaries
     def summary(self, top: int = 15) -> dict:
-        """Shares of the loop by category, by compliant module, and hot functions (own and inclusive)."""
-        cats, mods, own, incl = Counter(), Counter(), Counter(), Counter()
+        """Shares of the loop by category, by module, hot functions (own, inclusive) and hot lines."""
+        cats, mods, own, incl, lines = Counter(), Counter(), Counter(), Counter(), Counter()
         own_cat: dict = {}
         outside = 0
         for stack, n in self.stacks.items():
-            if not any((mod, fn) in LOOP_FUNCTIONS for mod, fn, _, _ in stack):
+            if not any((fr[0], fr[1]) in LOOP_FUNCTIONS for fr in stack):
                 outside += n
                 continue
             cat, owner = "other", None
-            ctx = [CONTEXT_CATEGORIES[(m, f)] for m, f, _, _ in stack if (m, f) in CONTEXT_CATEGORIES]
-            for mod, fn, file, line in stack:
-                c = category_of(mod, fn)
+            ctx = [CONTEXT_CATEGORIES[(fr[0], fr[1])] for fr in stack if (fr[0], fr[1]) in CONTEXT_CATEGORIES]
+            for fr in stack:
+                c = category_of(fr[0], fr[1])
                 if c is not None:
-                    cat, owner = c, (mod, fn, file, line)
+                    cat, owner = c, fr
                     break
             if ctx:
                 cat = ctx[0]
             cats[cat] += n
             if owner is not None:
-                own[owner] += n
-                own_cat[owner] = cat
+                key = owner[:5]
+                own[key] += n
+                own_cat[key] = cat
                 mods[owner[0]] += n
+                lines[(owner[3], owner[5], owner[2])] += n
             seen = set()
             for fr in stack:
+                key = fr[:5]
                 if fr[0].startswith("compliant.") and not fr[0].startswith("compliant.bench") \
-                        and (fr[0], fr[1]) not in OUTER_FUNCTIONS and fr not in seen:
-                    seen.add(fr)
-                    incl[fr] += n
+                        and (fr[0], fr[1]) not in OUTER_FUNCTIONS and key not in seen:
+                    seen.add(key)
+                    incl[key] += n
         loop = sum(cats.values())
-        total = loop + outside
 
         def share(c):
             return c / loop if loop else 0.0
 
-        def name(fr):
-            return f"{_short(fr[2])}:{fr[1]}"
+        def name(key):
+            return f"{_short(key[3])}:{key[2]}"
 
         return {
             "method": f"statistical sampler, SIGALRM every {self.interval * 1e3:g} ms of wall time, "
                       f"stack attributed to its innermost categorised compliant frame (runner._log: logging)",
-            "samples_total": total,
+            "samples_total": loop + outside,
             "samples_loop": loop,
             "samples_outside_loop": outside,
             "shares": {c: share(cats[c]) for c in ORDER if cats[c] or c != "other"},
             "modules": [{"module": m, "share": share(k)} for m, k in mods.most_common(top)],
-            "hot_own": [{"function": name(fr), "category": own_cat[fr], "share": share(k)}
-                        for fr, k in own.most_common(top)],
-            "hot_inclusive": [{"function": name(fr), "share": share(k)} for fr, k in incl.most_common(top)],
+            "hot_own": [{"function": name(key), "category": own_cat[key], "share": share(k)}
+                        for key, k in own.most_common(top)],
+            "hot_inclusive": [{"function": name(key), "share": share(k)} for key, k in incl.most_common(top)],
+            "hot_lines": [{"line": f"{_short(f)}:{ln}", "function": q, "share": share(k)}
+                          for (f, ln, q), k in lines.most_common(top)],
         }
 
 

@@ -99,6 +99,10 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
         lines.append(f"    hot spots (own time incl. the C calls they make, share of loop wall time):")
         for h in p["hot_own"][:top]:
             lines.append(f"      {100 * h['share']:>5.1f} %  {h['function']}  [{h['category']}]")
+        if p.get("hot_lines"):
+            lines.append("    hot lines (the line of the function above that was running):")
+            for h in p["hot_lines"][:top]:
+                lines.append(f"      {100 * h['share']:>5.1f} %  {h['line']}  ({h['function']})")
         cp = run.get("cprofile")
         if cp:
             lines.append(f"    cProfile, top own time ({cp['method']}):")
