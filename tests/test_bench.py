@@ -176,7 +176,7 @@ def test_sampler_attributes_helpers_to_callers_and_log_context_wins():
 
 # ---------------------------------------------------------------------- end to end and memory (short runs)
 def test_end_to_end_short_run_structure():
-    r = end_to_end.bench_experiment("task2-parallel", clean_runs=0, overrides=SHORT)
+    r = end_to_end.bench_experiment("task2-parallel", clean_runs=0, overrides=SHORT, cprofile=True)
     run = r["sampled_run"]
     assert run["cycles"] == round(run["sim_time_s"] / run["control_period_s"])
     assert run["real_time_factor"] == pytest.approx(run["sim_time_s"] / run["wall_time_s"])
@@ -187,6 +187,12 @@ def test_end_to_end_short_run_structure():
     assert math.fsum(p["shares"].values()) == pytest.approx(1.0)
     assert sum(r["us_per_cycle"].values()) == pytest.approx(r["wall_us_per_cycle"])
     assert all("function" in h and "share" in h for h in p["hot_own"])
+    # cProfile bookkeeping: one mj_step per physics step, period / dt of them per control cycle
+    cp = r["cprofile"]
+    assert set(cp["engine_us_per_call"]) == {"mj_step", "mj_forward"}
+    steps = [h for h in cp["top_own"] if h["function"].endswith(".mj_step>")]
+    assert steps and steps[0]["calls_per_cycle"] == pytest.approx(run["control_period_s"] / run["physics_dt_s"],
+                                                                   rel=0.01)
 
 
 def test_memory_child_reports_peaks():

@@ -174,5 +174,11 @@ def cprofile_summary(prof: cProfile.Profile, cycles: int, top: int = 20) -> dict
                      "calls_per_cycle": nc / cycles if cycles else None, "own_s": tt, "cumulative_s": ct,
                      "own_share": tt / total if total else 0.0})
     rows.sort(key=lambda r: r["own_s"], reverse=True)
+    # per-call cost of the physics engine inside the run (C calls: little tracing overhead)
+    engine = {name: 1e6 * r["own_s"] / r["calls"] for r in rows for name in ENGINE_CALLS
+              if r["calls"] and r["function"].endswith(f".{name}>")}
     return {"method": "cProfile (deterministic; tracing overhead inflates small calls)", "total_s": total,
-            "cycles": cycles, "top_own": rows[:top]}
+            "cycles": cycles, "top_own": rows[:top], "engine_us_per_call": engine}
+
+
+ENGINE_CALLS = ("mj_step", "mj_forward")

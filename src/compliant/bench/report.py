@@ -105,6 +105,9 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
                 lines.append(f"      {100 * h['share']:>5.1f} %  {h['line']}  ({h['function']})")
         cp = run.get("cprofile")
         if cp:
+            eng = ", ".join(f"{k} {v:.1f} us" for k, v in cp.get("engine_us_per_call", {}).items())
+            if eng:
+                lines.append(f"    MuJoCo per call inside the run (cProfile): {eng}")
             lines.append(f"    cProfile, top own time ({cp['method']}):")
             for h in cp["top_own"][:top]:
                 cpc = _f(h["calls_per_cycle"], "{:.2f}")
