@@ -99,11 +99,11 @@ def bench_experiment(name: str, clean_runs: int = 1, overrides=(), seed: int = 0
 
 
 def run(quick: bool = True, experiments=EXPERIMENTS, overrides=(), progress=None) -> dict:
-    """Every experiment: quick = one sampled run each; full = two clean + one sampled (+ cProfile of task2)."""
+    """Every experiment: quick = one sampled run each; full = three clean + one sampled (+ cProfile of task2)."""
     res = []
     for name in experiments:
         if progress is not None:
             progress(name)
-        res.append(bench_experiment(name, clean_runs=0 if quick else 2, overrides=overrides,
+        res.append(bench_experiment(name, clean_runs=0 if quick else 3, overrides=overrides,
                                     cprofile=(not quick and name == "task2-parallel")))
     return {"runs": res, "targets_rtf": dict(TARGET_RTF)}

@@ -12,6 +12,11 @@ cost of ``mujoco.mj_step`` lands in `compliant.sim`, the cost of
 walk per sample (~10 us at the default 1 ms), about 1 % of the run, and it
 does not inflate small Python calls the way a tracing profiler does.
 
+Bias: a signal is handled at the next check of the interpreter's eval
+breaker (after a C call returns, at a function entry or a loop jump), so a
+few per cent of a caller's own bytecode can land on the function it calls
+next; C calls are charged correctly to the line that made them.
+
 Attribution of a sample: if a frame of `CONTEXT_CATEGORIES` is on the stack
 (the runner's `_log`, which also reads the cell's ground truth for the log)
 its category wins; otherwise walk the stack from the innermost frame
