@@ -1,0 +1,471 @@
+"""The controller's side of a networked cell: URLs, the plant proxy `UDPCell`, real-time pacing.
+
+    udp = UDPCell(cell_config, "127.0.0.1", 50250, ft=make_ft_sensor("netft", "127.0.0.1", 49152, cell_config),
+                  fingerprint=cell_fingerprint(cfg))
+    metrics, loop = run_realtime(lambda: experiment.run(progress), udp)
+
+`UDPCell` has the methods of `sim.cell.Cell` that the experiment runner uses
+(`reset`, `read`, `write`, `step`, `truth`, `warnings`, `counters`,
+`home_q1`, `home_q2`, `config`, `plate_load_F`), so the runner does not know
+it talks to another process. Its readings are `plant_faults.PlantReading`s:
+the newest joint state from the robot link (`runtime.robot_link`) and the
+newest sample of the F/T sensor (a `NetFTDriver` or a `WagoFTReader`).
+
+Real time. `run_realtime` runs the experiment in a worker thread and a
+`FixedRateLoop` in the calling thread; each loop cycle lets the worker run one
+control cycle: `read()` (newest joint state and F/T sample), the controllers,
+`write()` (one TORQUE datagram answering the state used), `step()` (the
+cycle is over; the next `read()` waits for the next tick). Before the loop
+starts, its phase is set `phase_s` (default half a period) after the arrival
+of the server's state datagrams, so each cycle reads a state that has just
+arrived and its torques reach the server before the server's next tick.
+
+F/T samples without data (a timeout: NaN wrench) do not reach the
+controller: the last sample is repeated with its sequence number, and the
+link monitor's stale rule decides. Samples with data flagged unusable
+(device status, saturation) are passed on with `ft_ok=False`.
+
+Ground truth: with the server's sim-only TRUTH channel on, `truth()`
+returns the contact force and plate pose of the state in use; without it
+(or if that datagram is missing) `truth()` is None and the runner logs NaN,
+as on hardware.
+"""
+
+from __future__ import annotations
+
+import gc
+import select
+import socket
+import threading
+import time
+import urllib.parse
+
+import numpy as np
+
+from .._check import vec
+from ..drivers.rdt import SequenceTracker
+from ..errors import ConfigError, DeviceError
+from . import robot_link as rl
+from .loop import FixedRateLoop, LoopResult, LoopStats, OverrunPolicy
+from .plant_faults import PlantReading
+
+PLANT_SCHEMES = ("udp",)
+_NAN3 = np.full(3, np.nan)
+_NAN3.flags.writeable = False
+FT_SCHEMES = ("netft", "modbus")
+
+
+def _parse(url: str, schemes: tuple[str, ...], what: str) -> tuple[str, str, int]:
+    form = " or ".join(f"{s}://HOST:PORT" for s in schemes)
+    if not isinstance(url, str) or not url.strip():
+        raise ConfigError(f"{what} URL must be a non-empty string like {form}, got {url!r}")
+    try:
+        p = urllib.parse.urlsplit(url.strip())
+        port = p.port
+    except ValueError as e:
+        raise ConfigError(f"{what} URL {url!r}: {e}; valid: {form} with PORT in 1..65535") from e
+    if p.scheme not in schemes:
+        raise ConfigError(f"{what} URL {url!r}: scheme {p.scheme or '(none)'!r} is not supported; valid: {form}")
+    if not p.hostname:
+        raise ConfigError(f"{what} URL {url!r} has no host; valid: {form}")
+    if port is None or not 1 <= port <= 65535:
+        raise ConfigError(f"{what} URL {url!r} needs a port in 1..65535; valid: {form}")
+    if p.path not in ("", "/") or p.query or p.fragment or p.username or p.password:
+        raise ConfigError(f"{what} URL {url!r} must be exactly {form} (no path, query or user)")
+    return p.scheme, p.hostname, port
+
+
+def parse_plant_url(url: str) -> tuple[str, int]:
+    """`udp://HOST:PORT` -> (host, port); ConfigError naming the bad part."""
+    _, host, port = _parse(url, PLANT_SCHEMES, "--plant")
+    return host, port
+
+
+def parse_ft_url(url: str) -> tuple[str, str, int]:
+    """`netft://HOST:PORT` or `modbus://HOST:PORT` -> (protocol, host, port)."""
+    return _parse(url, FT_SCHEMES, "--ft")
+
+
+def make_ft_sensor(protocol: str, host: str, port: int, cell_config, timeout_s: float = 0.001):
+    """The F/T driver for a served cell: Net F/T (RDT, 1e6 counts per unit) or WAGO (the cell's analog gains)."""
+    if protocol == "netft":
+        from ..drivers.netft import NetFTDriver  # noqa: PLC0415
+
+        return NetFTDriver(host, port, 1e6, 1e6, timeout_s=timeout_s)
+    if protocol == "modbus":
+        from ..drivers.wago import WagoFTReader  # noqa: PLC0415
+        from ..drivers.wago_analog import WrenchScaling  # noqa: PLC0415
+
+        scaling = WrenchScaling.from_gains(cell_config.ft.wago_gains)
+        return WagoFTReader(host, port, scaling=scaling, timeout_s=max(timeout_s, 0.002))
+    raise ConfigError(f"F/T protocol {protocol!r} is invalid; valid: {', '.join(FT_SCHEMES)}")
+
+
+class UDPCell:
+    """A `compliant serve-cell` process as the runner's plant (see the module docstring).
+
+    cell_config : the `sim.cell.CellConfig` the server was built from (for the
+                  homes, the geometry and the plate load the controllers know)
+    host, port  : the server's robot link
+    ft          : the F/T sensor (`WrenchSensor`), e.g. from `make_ft_sensor`
+    fingerprint : `cell_server.cell_fingerprint(cfg)`; a server built from
+                  another configuration or seed is refused (ConfigError)
+    phase_s     : cycle phase after the state arrivals (default period / 2)
+    """
+
+    answers_seq = True  # write() takes the seq of the state it answers
+
+    def __init__(self, cell_config, host: str, port: int, *, ft, fingerprint: int, phase_s: float | None = None,
+                 connect_timeout_s: float = 3.0, robot1=None, robot2=None):
+        from ..robots import rx160, rx160l  # noqa: PLC0415
+        from ..sim.geometry import home_q1, home_q2  # noqa: PLC0415
+
+        self.config = cell_config
+        self.period_s = float(cell_config.control_period_s)
+        self.phase_s = 0.5 * self.period_s if phase_s is None else float(phase_s)
+        if not 0.0 <= self.phase_s < self.period_s:
+            raise ConfigError(f"phase_s must lie in [0, period_s = {self.period_s}) s, got {phase_s!r}")
+        self.fingerprint, self.connect_timeout_s = int(fingerprint), float(connect_timeout_s)
+        self._r2 = robot2 or rx160l()
+        g = cell_config.geometry
+        self.home_q1 = home_q1(g, robot1 or rx160())
+        self.home_q2 = home_q2(g, self._r2)
+        try:
+            ip = socket.gethostbyname(host)
+        except OSError as e:
+            raise ConfigError(f"--plant host {host!r} does not resolve: {e}") from e
+        self.server = (ip, int(port))
+        self.ft = ft
+        self.sock = rl.udp_socket("127.0.0.1" if ip.startswith("127.") else "0.0.0.0", 0)
+        self.link = rl.LinkCounters()
+        self.pacer: Pacer | None = None
+        self.welcome: rl.Welcome | None = None
+        self.server_stats: rl.Stats | None = None
+        self.counts = {"torques_sent": 0, "states_held": 0, "ft_no_data": 0, "ft_unusable": 0, "truth_missing": 0,
+                       "lockstep_waits": 0}
+        self._state: rl.State | None = None
+        self._truth: dict[int, rl.Truth] = {}
+        self._reading: PlantReading | None = None
+        self._ft = None  # (wrench, seq, ok, reason, status) of the last sample with data
+        self._tau2 = np.zeros(6)
+        self._tx = 0  # TORQUE datagram number
+        self.states = SequenceTracker()  # gaps in the STATE numbers: datagrams lost
+        self.drop_state = self.drop_torque = None  # fault injection: callables t -> bool (plant_faults.FaultyPlant)
+        self._need_tick = False
+        self._bye = False
+        self._closed = False
+
+    # ------------------------------------------------------------------ link
+    def _send(self, msg) -> None:
+        try:
+            self.sock.sendto(rl.encode(msg), self.server)
+        except OSError as e:
+            raise DeviceError(f"robot link {self.server}: cannot send: {e}") from e
+
+    def _absorb(self) -> int:
+        """Drain the link socket; keep the newest state and the recent truth. Returns the states received."""
+        n = 0
+        for msg, _ in rl.receive_all(self.sock, lambda a, m: a == self.server, self.link):
+            if isinstance(msg, rl.State):
+                if self.drop_state is not None and self._state is not None and self.drop_state(msg.t):
+                    continue  # injected loss: this datagram never arrived
+                n += 1
+                self.states.update(msg.seq)
+                if self._state is None or rl.seq_newer(msg.seq, self._state.seq):
+                    self._state = msg
+            elif isinstance(msg, rl.Truth):
+                self._truth[msg.seq] = msg
+                if len(self._truth) > 8:
+                    self._truth.pop(next(iter(self._truth)))
+            elif isinstance(msg, rl.Welcome):
+                self.welcome = self.welcome or msg
+            elif isinstance(msg, rl.Stats):
+                self.server_stats = msg
+            else:
+                self.link.dropped_invalid += 1
+        return n
+
+    def _wait(self, pred, timeout_s: float, what: str, resend=None) -> None:
+        end = time.monotonic() + timeout_s
+        next_send = 0.0
+        while not pred():
+            now = time.monotonic()
+            if now > end:
+                raise DeviceError(f"robot link {self.server[0]}:{self.server[1]}: no {what} within {timeout_s:g} s "
+                                  "(is `compliant serve-cell` running there?)")
+            if resend is not None and now >= next_send:
+                self._send(resend)
+                next_send = now + 0.1
+            select.select([self.sock], [], [], 0.01)
+            self._absorb()
+
+    def _handshake(self) -> None:
+        hello = rl.Hello(0, self.fingerprint, int(round(self.period_s * 1e6)))
+        self._wait(lambda: self.welcome is not None, self.connect_timeout_s, "WELCOME", resend=hello)
+        w = self.welcome
+        if w.fingerprint != self.fingerprint:
+            raise ConfigError(f"the served cell (fingerprint {w.fingerprint:016x}) is not the one this experiment "
+                              f"models ({self.fingerprint:016x}): start serve-cell with the same experiment, "
+                              "--config, --set and --seed")
+        if w.period_us != int(round(self.period_s * 1e6)) or (w.n1, w.n2) != (6, 6):
+            raise ConfigError(f"served cell runs at {w.period_us} us with {w.n1}+{w.n2} joints; "
+                              f"expected {self.period_s * 1e6:.0f} us, 6+6")
+        self._wait(lambda: self._state is not None, 1.0, "STATE")
+
+    # ------------------------------------------------------------------ F/T
+    def _read_ft(self) -> None:
+        s = self.ft.read()
+        if not np.all(np.isfinite(s.wrench)):  # no data arrived: repeat the last sample (stale)
+            self.counts["ft_no_data"] += 1
+            return
+        if not s.ok:
+            self.counts["ft_unusable"] += 1
+        self._ft = (s.wrench, int(s.seq), bool(s.ok), s.reason, int(s.status))
+
+    def _start_ft(self) -> None:
+        start = getattr(self.ft, "start", None)
+        if start is not None:
+            start()
+        end = time.monotonic() + 2.0
+        while self._ft is None or not self._ft[2]:
+            if time.monotonic() > end:
+                raise DeviceError("F/T sensor: no usable sample within 2 s of starting it")
+            self._read_ft()
+
+    def _build(self) -> None:
+        s, (w, ft_seq, ok, reason, status) = self._state, self._ft
+        lost = max(0, self.states.lost - self.states.late) + s.lost
+        self._reading = PlantReading(s.t, s.q1, s.q2, w, None, status, s.seq, ft_seq, ok, reason, s.held, lost)
+
+    # ------------------------------------------------------------------ the plant interface
+    def reset(self) -> PlantReading:
+        """Connect (HELLO/WELCOME), take state 0 and the first F/T sample. One run per UDPCell."""
+        if self._closed:
+            raise DeviceError("UDPCell is closed")
+        if self.welcome is not None:
+            raise ConfigError("a UDPCell serves one run: the served cell cannot be reset mid-session")
+        self._handshake()
+        self._start_ft()
+        self._build()
+        self._need_tick = True
+        return self._reading
+
+    def read(self) -> PlantReading:
+        """The newest joint state and F/T sample; the first read of a cycle waits for its tick."""
+        if self._reading is None:
+            raise DeviceError("UDPCell.read before reset(): connect first")
+        if self._need_tick:
+            self._need_tick = False
+            if self.pacer is not None:
+                self.pacer.wait_tick()
+                self._absorb()
+            else:  # lockstep without a real-time loop: the server's next state paces the run
+                seq = self._state.seq
+                self.counts["lockstep_waits"] += 1
+                self._wait(lambda: self._state.seq != seq, 0.5, "newer STATE")
+            self._read_ft()
+            if self._state.flags & rl.FLAG_HELD:
+                self.counts["states_held"] += 1
+            self._build()
+        return self._reading
+
+    def write(self, tau1, tau2=None, *, seq: int | None = None) -> None:
+        """Send the torques [N m] answering state `seq` (default: the state of the current reading)."""
+        tau1 = vec(tau1, 6, "tau1")
+        if tau2 is not None:
+            self._tau2 = vec(tau2, 6, "tau2")
+        msg = rl.Torque(self._tx, self._reading.seq if seq is None else int(seq), tau1, self._tau2)
+        self._tx = (self._tx + 1) % rl.UINT32_MOD
+        if self.drop_torque is not None and self.drop_torque(self._reading.t):
+            return  # injected loss: numbered, never sent
+        self._send(msg)
+        self.counts["torques_sent"] += 1
+
+    def step(self) -> None:
+        """The control cycle is over: the server advances on its own clock; the next read waits for the tick."""
+        self._need_tick = True
+        if self.pacer is not None:
+            self.pacer.cycle_done()
+
+    def truth(self):
+        """Sim-only ground truth of the current state (`robot_link.Truth`), or None where there is none."""
+        if self.welcome is None or not self.welcome.truth:
+            return None
+        return self._truth.get(self._reading.seq)
+
+    def contact(self) -> tuple[np.ndarray, None, bool]:
+        """As `Cell.contact`: the plate's force on the ball (3,) in W [N] (NaN without truth), None, touching."""
+        tr = self.truth()
+        if tr is None:
+            self.counts["truth_missing"] += bool(self.welcome is not None and self.welcome.truth)
+            return _NAN3, None, False
+        return tr.contact_force_W, None, tr.in_contact
+
+    def plate_pose(self) -> np.ndarray | None:
+        """As `Cell.plate_pose`: (4, 4) plate frame in W, or None without truth (the runner logs NaN)."""
+        tr = self.truth()
+        return None if tr is None else tr.X_WP
+
+    def plate_load_F(self):
+        """The held plate's inertial in robot 2's flange frame (as `sim.cell.Cell.plate_load_F`)."""
+        g = self.config.geometry
+        X_F_pad = np.linalg.inv(self._r2.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
+        return g.plate.body_from_back().moved(X_F_pad)
+
+    def finish(self) -> rl.Stats | None:
+        """End the session (BYE) and fetch the server's counters; idempotent, bounded (1 s)."""
+        if not self._bye and self.welcome is not None and not self._closed:
+            self._bye = True
+            try:
+                self._wait(lambda: self.server_stats is not None, 1.0, "STATS", resend=rl.Bye(self._state.seq if self._state else 0))
+            except DeviceError:
+                pass  # the server is gone; its counters are unknown
+        return self.server_stats
+
+    def warnings(self) -> dict:
+        st = self.finish()
+        return {"server_total": st.mujoco_warnings} if st is not None and st.mujoco_warnings else {}
+
+    @property
+    def counters(self) -> dict:
+        st = self.finish()
+        return {"tau1_saturated": np.array(st.tau1_saturated if st is not None else (0,) * 6, dtype=np.int64)}
+
+    def stats(self) -> dict:
+        """Counters for metrics.json: this side of the link, the server's session, the F/T driver."""
+        ft_stats = getattr(self.ft, "stats", None)
+        return {"client": {**self.link.as_dict(), **self.counts, "states": self.states.as_dict()},
+                "server": self.server_stats.as_dict() if self.server_stats is not None else None,
+                "ft": ft_stats() if ft_stats is not None else None}
+
+    def close(self) -> None:
+        """BYE (best effort), stop the F/T stream, close the sockets; idempotent."""
+        if self._closed:
+            return
+        try:
+            self.finish()
+        finally:
+            self._closed = True
+            try:
+                self.ft.close()
+            finally:
+                self.sock.close()
+
+    # ------------------------------------------------------------------ phase of the real-time loop
+    def align(self) -> float:
+        """Wait for a fresh STATE datagram; return the perf_counter time of its arrival [s]."""
+        self._absorb()
+        end = time.monotonic() + 1.0
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                raise DeviceError("robot link: the server sends no states (is its loop running?)")
+            ready, _, _ = select.select([self.sock], [], [], left)
+            if ready:
+                arrival = time.perf_counter()
+                if self._absorb():
+                    return arrival
+
+
+class Pacer:
+    """Hands one control cycle at a time from the loop's thread to the experiment's thread."""
+
+    def __init__(self):
+        self._go, self._done = threading.Semaphore(0), threading.Semaphore(0)
+        self.waiting, self.finished = threading.Event(), threading.Event()
+        self._ended = False
+
+    def wait_tick(self) -> None:  # experiment thread
+        self.waiting.set()
+        self._go.acquire()
+        if self._ended:
+            raise DeviceError("the real-time loop ended before the experiment did")
+
+    def cycle_done(self) -> None:  # experiment thread
+        self._done.release()
+
+    def finish(self) -> None:  # experiment thread, at its end
+        self.finished.set()
+        self._done.release()
+
+    def cycle(self, k: int, t: float) -> bool:  # loop thread: the FixedRateLoop callback
+        if self.finished.is_set():
+            return False
+        self._go.release()
+        self._done.acquire()
+        return not self.finished.is_set()
+
+    def end(self) -> None:  # loop thread, after the loop
+        self._ended = True
+        self._go.release()
+
+
+def _without_last(res: LoopResult) -> LoopResult:
+    """Drop the final cycle, which held the experiment's post-processing (metrics, not control)."""
+    s = res.stats
+    if s.count < 2:
+        return res
+    overran = s.lateness_s[-1] + s.compute_s[-1] > s.period_s
+    stats = LoopStats(s.period_s, s.compute_s[:-1].copy(), s.lateness_s[:-1].copy(), s.overruns - int(overran),
+                      s.max_consecutive_overruns, s.missed_deadlines, s.gc_disabled)
+    return LoopResult(stats, res.stop_reason, res.trip)
+
+
+def run_realtime(fn, udp: UDPCell, *, duration_s: float, faults=(), overrun_policy: OverrunPolicy | None = None,
+                 join_timeout_s: float = 30.0):
+    """Run `fn()` (an experiment using `udp`) paced by a FixedRateLoop at udp.period_s; return (fn(), LoopResult).
+
+    `duration_s` bounds the loop; `faults` are given to the loop (its
+    `Overrun` faults stall a cycle). Exceptions of `fn` are re-raised here.
+    """
+    pacer = Pacer()
+    udp.pacer = pacer
+    box: dict = {}
+
+    def work():
+        try:
+            box["value"] = fn()
+        except BaseException as e:  # noqa: BLE001  re-raised in the caller's thread
+            box["error"] = e
+        finally:
+            pacer.finish()
+
+    th = threading.Thread(target=work, name="compliant-experiment", daemon=True)
+    th.start()
+    result = None
+    gc_was_enabled = gc.isenabled()
+    try:
+        while not pacer.waiting.wait(0.05):
+            if pacer.finished.is_set():
+                break
+        if not pacer.finished.is_set():
+            # The loop's schedule starts one period after run() is called; with the garbage collector
+            # handled here (collected, frozen, disabled) that call is the only delay, so the phase set
+            # below holds. GC pauses reach ~20 ms (design.md): none during the run.
+            loop = FixedRateLoop(period_s=udp.period_s, overrun_policy=overrun_policy or OverrunPolicy("count"),
+                                 faults=tuple(faults), manage_gc=False)
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+            T = udp.period_s
+            arrival = udp.align()
+            target = arrival + udp.phase_s  # first deadline: a state arrival + phase, whole periods later
+            while target - T < time.perf_counter() + 0.002:
+                target += T
+            start = target - T
+            time.sleep(max(0.0, start - time.perf_counter() - 0.001))
+            while time.perf_counter() < start:
+                pass
+            result = loop.run(pacer.cycle, duration_s=duration_s)
+            result.stats.gc_disabled = True
+    finally:
+        pacer.end()
+        th.join(timeout=join_timeout_s)
+        gc.unfreeze()
+        if gc_was_enabled:
+            gc.enable()
+    if "error" in box:
+        raise box["error"]
+    if th.is_alive():
+        raise DeviceError(f"the experiment thread did not end within {join_timeout_s:g} s of the loop")
+    return box.get("value"), (_without_last(result) if result is not None and result.stop_reason == "callback" else result)

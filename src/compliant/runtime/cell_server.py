@@ -1,0 +1,308 @@
+"""`compliant serve-cell`: the simulated cell as a robot controller on the network.
+
+    server = CellServer(cell, fingerprint=cell_fingerprint(cfg))   # binds 127.0.0.1
+    server.serve(duration_s=600)                                    # 250 Hz, real time
+
+The server speaks the robot link of `runtime.robot_link` on UDP and serves
+robot 1's F/T transducer through the existing fake devices: a Net F/T
+(`drivers.netft_fake.FakeNetFT`, RDT counts of the cell's reading) or a WAGO
+coupler (`drivers.wago_fake.FakeWagoCoupler`, the F/T controller's analog
+outputs). It runs its own `FixedRateLoop` at the cell's control period.
+
+A session (one controller):
+
+1. idle: only HELLO is accepted, from anyone; its sender becomes the client
+   (datagrams from any other address are dropped and counted until the
+   session ends). The cell is reset (`Cell.reset`; a later session reseeds
+   it first, so every session replays the same noise) and the server answers
+   WELCOME (its configuration fingerprint, period, joint counts, truth flag).
+2. armed: every tick re-sends STATE 0; the plant does not move until the
+   first TORQUE answering seq 0 arrives.
+3. running, every tick: apply the TORQUE that answers the last STATE sent
+   (or, if none arrived in time, keep the previous torques: zero-order hold,
+   counted in `held` and flagged in the next STATE), advance the cell one
+   control period, send STATE (and, with the truth channel on, the sim-only
+   TRUTH). A TORQUE for an older state is late (counted, dropped); one for a
+   state never sent, or with non-finite values, is invalid (counted, dropped).
+   A gap in the TORQUE datagram numbers counts as `lost`. When the
+   server's own tick came late (the OS did not run it), the plant catches up
+   the missed periods on the held torque (at most `MAX_CATCHUP` per tick), so
+   plant time keeps pace with the wall clock as a real robot's does; the
+   STATE number counts ticks, not plant periods.
+4. BYE ends the session (answered with STATS), and so does silence from the
+   client for `link_timeout_s` (the controller is gone).
+
+Nothing received is evaluated: datagrams are `struct.unpack`ed and range
+checked only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..drivers.rdt import SequenceTracker
+from ..errors import ConfigError
+from . import robot_link as rl
+from .loop import FixedRateLoop, OverrunPolicy
+
+FT_PROTOCOLS = ("netft", "modbus")
+MAX_CATCHUP = 3  # plant periods per tick after a late tick (more would overrun the tick itself: a spiral)
+IDLE, ARMED, RUNNING = "idle", "armed", "running"
+
+
+def cell_fingerprint(cfg: dict) -> int:
+    """64-bit digest of everything that builds the cell (cell config, plant keys, seed).
+
+    Server and controller compute it from their configurations; the
+    controller refuses a server whose cell differs from the one it models.
+    """
+    from ..tasks import setup  # noqa: PLC0415
+
+    plant = sorted((k, repr(v)) for k, v in cfg.items() if k.startswith("plant."))
+    text = f"{setup.cell_config(cfg)!r}|{plant!r}|seed={int(cfg.get('seed', 0))}"
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big")
+
+
+class CellServer:
+    """A `sim.cell.Cell` behind the robot link and a fake F/T device (see the module docstring).
+
+    host            : bind address of the link and the F/T device (127.0.0.1)
+    port, ft_port   : UDP port of the link, port of the F/T device (0: ephemeral)
+    ft_protocol     : "netft" (RDT/UDP) or "modbus" (WAGO, Modbus TCP)
+    truth           : send the sim-only TRUTH channel (contact force, plate pose)
+    ft_rate_hz      : Net F/T stream rate (its own clock; the wrench changes
+                      once per control period)
+    counts_per_force, counts_per_torque : the fake Net F/T's RDT scaling
+    link_timeout_s  : a running session without datagrams this long ends
+    seed            : reseeds the cell at the start of every session after the first
+    """
+
+    def __init__(self, cell, *, fingerprint: int, host: str = "127.0.0.1", port: int = 0,
+                 ft_protocol: str = "netft", ft_port: int = 0, truth: bool = True,
+                 ft_rate_hz: float = 1000.0, counts_per_force: float = 1e6, counts_per_torque: float = 1e6,
+                 link_timeout_s: float = 1.0, seed: int = 0, max_duration_s: float = 3600.0):
+        if ft_protocol not in FT_PROTOCOLS:
+            raise ConfigError(f"ft_protocol {ft_protocol!r} is invalid; valid: {', '.join(FT_PROTOCOLS)}")
+        if not (np.isfinite(link_timeout_s) and link_timeout_s > 0):
+            raise ConfigError(f"link_timeout_s must be > 0 s, got {link_timeout_s!r}")
+        self.cell = cell
+        self.T = float(cell.period_s)
+        self.fingerprint = int(fingerprint)
+        self.truth, self.seed, self.link_timeout_s = bool(truth), int(seed), float(link_timeout_s)
+        self.sock = rl.udp_socket(host, port)
+        self.address = self.sock.getsockname()
+        self.ft_protocol = ft_protocol
+        self._wrench = np.array(cell.read().wrench)
+        try:
+            if ft_protocol == "netft":
+                from ..drivers.netft_fake import FakeNetFT  # noqa: PLC0415
+
+                self.ft_device = FakeNetFT(self._ft_source, ft_rate_hz, counts_per_force, counts_per_torque,
+                                           host=host, port=ft_port, max_duration_s=max_duration_s)
+            else:
+                from ..drivers.wago_analog import WrenchScaling  # noqa: PLC0415
+                from ..drivers.wago_fake import FakeWagoCoupler  # noqa: PLC0415
+
+                scaling = WrenchScaling.from_gains(cell.config.ft.wago_gains)
+                self.ft_device = FakeWagoCoupler(self._ft_source, scaling, host=host, port=ft_port,
+                                                 max_duration_s=max_duration_s)
+        except BaseException:
+            self.sock.close()
+            raise
+        self.ft_address = self.ft_device.address
+        self.counters = rl.LinkCounters()
+        self.sessions = 0
+        self.session_log: list[dict] = []
+        self._state = IDLE
+        self._client = None
+        self._stop = False
+        self.max_sessions = 0
+
+    # ------------------------------------------------------------------ F/T device feed
+    def _ft_source(self, t: float) -> np.ndarray:
+        """The F/T device's wrench: the cell's newest reading (the device thread reads it)."""
+        return self._wrench
+
+    @property
+    def link_url(self) -> str:
+        return f"udp://{self.address[0]}:{self.address[1]}"
+
+    @property
+    def ft_url(self) -> str:
+        return f"{self.ft_protocol}://{self.ft_address[0]}:{self.ft_address[1]}"
+
+    # ------------------------------------------------------------------ sessions
+    def _begin(self, addr, now: float) -> None:
+        if self.sessions:
+            self.cell.reset(seed=self.seed)  # Cell.__init__ resets once: replay that, then the runner's reset
+        self.cell.reset()
+        self.sessions += 1
+        self._client, self._state, self._heard = addr, ARMED, now
+        self._seq, self._held, self._late, self._cycles, self._pending = 0, 0, 0, 0, None
+        self._flags, self._k = 0, None
+        self._torques = SequenceTracker()  # gaps in the TORQUE numbers: datagrams lost
+        self.lag_periods = 0  # plant periods not caught up after late ticks
+        self._c0 = rl.LinkCounters(**{k: v for k, v in self.counters.as_dict().items()})
+        self._wrench = np.array(self.cell.read().wrench)
+
+    @property
+    def _lost(self) -> int:
+        return max(0, self._torques.lost - self._torques.late)
+
+    def _stats(self) -> rl.Stats:
+        d0, d1 = self._c0.as_dict(), self.counters.as_dict()
+        warn = sum(self.cell.warnings().values())
+        sat = tuple(int(v) for v in self.cell.counters["tau1_saturated"])
+        return rl.Stats(self._seq % rl.UINT32_MOD, self._cycles, self._held, self._late, self._lost,
+                        d1["dropped_size"] - d0["dropped_size"], d1["dropped_header"] - d0["dropped_header"],
+                        d1["dropped_sender"] - d0["dropped_sender"], d1["dropped_invalid"] - d0["dropped_invalid"],
+                        min(warn, rl.UINT32_MOD - 1), sat)
+
+    def _end(self, why: str) -> None:
+        stats = self._stats()
+        entry = {"session": self.sessions, "end": why, **stats.as_dict(), "lag_periods": self.lag_periods}
+        self.session_log.append(entry)
+        print("serve-cell: session " + json.dumps(entry), flush=True)
+        self._state, self._client, self._pending = IDLE, None, None
+        if self.max_sessions and self.sessions >= self.max_sessions:
+            self._stop = True
+
+    def _send(self, msg) -> None:
+        try:
+            self.sock.sendto(rl.encode(msg), self._client)
+        except OSError:
+            pass  # the client is gone: its silence ends the session
+
+    def _send_state(self) -> None:
+        r = self.cell.read()
+        seq = self._seq % rl.UINT32_MOD
+        self._send(rl.State(seq, r.t, r.q1, r.q2, self._held % rl.UINT32_MOD, self._lost % rl.UINT32_MOD, self._flags))
+        if self.truth:
+            tr = self.cell.truth()
+            flags = (rl.FLAG_IN_CONTACT if tr.in_contact else 0) | (rl.FLAG_PLATE if tr.X_WP is not None else 0)
+            X = tr.X_WP if tr.X_WP is not None else np.eye(4)
+            self._send(rl.Truth(seq, tr.contact_force_W, X[:3, 3], X[:3, :3], flags))
+
+    def _accept(self, addr, msg) -> bool:
+        if self._state == IDLE:
+            return isinstance(msg, rl.Hello)
+        return addr == self._client
+
+    def _handle(self, msg, addr, now: float) -> None:
+        if isinstance(msg, rl.Hello):
+            if self._state == IDLE:
+                self._begin(addr, now)
+            self._heard = now
+            flags = rl.FLAG_TRUTH if self.truth else 0
+            self._send(rl.Welcome(0, self.fingerprint, int(round(self.T * 1e6)), flags, 6, 6))
+            if self._state == ARMED:
+                self._send_state()
+            return
+        self._heard = now
+        if isinstance(msg, rl.Torque):
+            self._torques.update(msg.seq)  # it arrived: not lost, even if unusable
+            d = rl.seq_diff(msg.answers, self._seq % rl.UINT32_MOD)
+            if not msg.finite or d > 0:
+                self.counters.dropped_invalid += 1
+                return
+            if d < 0:
+                self._late += 1
+            else:
+                self._pending = msg
+                if self._state == ARMED:
+                    self._state = RUNNING
+        elif isinstance(msg, rl.Bye):
+            self._send(self._stats())
+            self._end("bye")
+        else:  # a server-to-client message from the client
+            self.counters.dropped_invalid += 1
+
+    def _step(self, periods: int) -> None:
+        """`periods` plant periods (1, more after a late tick) on the newest command, then the next state."""
+        if self._pending is not None:
+            self.cell.write(self._pending.tau1, self._pending.tau2)
+            self._flags = 0
+        else:
+            self._held += 1
+            self._flags = rl.FLAG_HELD
+        self._pending = None
+        n = min(periods, MAX_CATCHUP)
+        self.lag_periods += periods - n
+        self._held += n - 1
+        if n > 1:
+            self._flags = rl.FLAG_HELD
+        for _ in range(n):
+            self.cell.step()
+        self._cycles += n
+        self._seq += 1
+        self._wrench = self.cell.read().wrench
+
+    def cycle(self, k: int, t: float) -> bool:
+        """One server tick (the FixedRateLoop callback)."""
+        now = time.perf_counter()
+        for msg, addr in rl.receive_all(self.sock, self._accept, self.counters):
+            self._handle(msg, addr, now)
+        if self._state != IDLE and now - self._heard > self.link_timeout_s:
+            self._end(f"client silent for {self.link_timeout_s:.2f} s")
+        if self._state == RUNNING:
+            self._step(1 if self._k is None else max(1, k - self._k))
+            self._k = k
+            self._send_state()
+        elif self._state == ARMED:
+            self._send_state()
+        return not self._stop
+
+    def serve(self, duration_s: float, max_sessions: int = 0, ready=None):
+        """Run the real-time loop for `duration_s` s or `max_sessions` sessions (0: no limit).
+
+        `ready(server)` is called once the sockets are up (e.g. to print the
+        URLs). Returns the `LoopResult` (timing statistics of the server loop).
+        """
+        if not isinstance(max_sessions, int) or max_sessions < 0:
+            raise ConfigError(f"max_sessions must be an int >= 0, got {max_sessions!r}")
+        self.max_sessions = max_sessions
+        self.ft_device.start()
+        try:
+            if ready is not None:
+                ready(self)
+            loop = FixedRateLoop(period_s=self.T, overrun_policy=OverrunPolicy("count"))
+            result = loop.run(self.cycle, duration_s=duration_s)
+            if self._state != IDLE:
+                self._end("serve-cell duration over")
+            return result
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        try:
+            self.ft_device.close()
+        finally:
+            self.sock.close()
+
+
+def main_serve(cfg: dict, *, host: str, port: int, ft_protocol: str, ft_port: int, duration_s: float,
+               sessions: int = 0, truth: bool = True, out=None) -> int:
+    """What `compliant serve-cell` does: build the cell of `cfg`, serve it, print the URLs and stats."""
+    from ..tasks import setup  # noqa: PLC0415
+
+    out = out or sys.stdout
+    if not (np.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"--duration-s must be > 0 s, got {duration_s!r}")
+    seed = int(cfg.get("seed", 0))
+    cell = setup.build_cell(cfg, seed)
+    server = CellServer(cell, fingerprint=cell_fingerprint(cfg), host=host, port=port, ft_protocol=ft_protocol,
+                        ft_port=ft_port, truth=truth, seed=seed, max_duration_s=duration_s + 5.0)
+    sys.setswitchinterval(5e-4)  # the F/T device thread must not wait 5 ms for the GIL
+
+    def ready(s):
+        print(f"serve-cell: robot {s.link_url} ft {s.ft_url} period {s.T * 1e3:.2f} ms "
+              f"truth {'on (sim-only)' if s.truth else 'off'} for {duration_s:g} s", file=out, flush=True)
+
+    result = server.serve(duration_s, sessions, ready)
+    print("serve-cell: loop " + json.dumps(result.stats.as_dict()), file=out, flush=True)
+    return 0
