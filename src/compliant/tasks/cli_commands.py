@@ -51,6 +51,15 @@ def cmd_run(args) -> int:
     return 0 if all(r.metrics.get("completed") for _, r in results) else 1
 
 
+def cmd_serve_cell(args) -> int:
+    from ..runtime.cell_server import main_serve  # noqa: PLC0415
+
+    cfg = load_config(args.name, args.config, args.set, args.seed)
+    ft_port = args.ft_port if args.ft_port is not None else (49152 if args.ft_protocol == "netft" else 1502)
+    return main_serve(cfg, host=args.host, port=args.port, ft_protocol=args.ft_protocol, ft_port=ft_port,
+                      duration_s=args.duration_s, sessions=args.sessions, truth=not args.no_truth)
+
+
 def cmd_compare(args) -> int:
     from .compare import compare_all  # noqa: PLC0415
 
@@ -80,6 +89,7 @@ COMMANDS = {
     "experiments": cmd_experiments,
     "config-reference": cmd_config_reference,
     "run": cmd_run,
+    "serve-cell": cmd_serve_cell,
     "compare": cmd_compare,
     "export": cmd_export,
     "bench": cmd_bench,

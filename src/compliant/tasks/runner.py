@@ -38,6 +38,7 @@ from .phases import Phase, TaskPhases
 from .robot2 import joint_reference
 
 SAFE_TAIL_S = 0.5  # s of safe-state control logged after a trip before the run ends
+_NAN3 = np.full(3, np.nan)
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
 
 
@@ -69,11 +70,13 @@ class Progress:
 class Experiment:
     """One run: the cell, both robots' controllers, estimators, phases and the log."""
 
-    def __init__(self, cfg: dict, out_dir: Path):
+    def __init__(self, cfg: dict, out_dir: Path, plant=None):
         self.cfg = cfg
         self.seed = int(cfg.get("seed", 0))
         self.T = cfg["control.period_s"]
-        self.cell = setup.build_cell(cfg, self.seed)
+        # the plant: the in-process cell, or one with the same methods (runtime.plant_rig: networked, faulty)
+        self.cell = setup.build_cell(cfg, self.seed) if plant is None else plant
+        self.monitor = None  # optional check of each reading before the supervisor (runtime.plant_faults.LinkMonitor)
         # the controllers' own (nominal) models
         self.r1 = rx160()
         self.r2 = rx160l()
@@ -121,6 +124,8 @@ class Experiment:
 
     def _measure1(self, reading, t) -> None:
         """Robot 1's measurement: encoders, velocity estimate, model terms, compensated wrench."""
+        if self.monitor is not None:
+            self.monitor(reading, t, self.safety)  # may trip the supervisor: its safe state applies this cycle
         m = self.m1
         m.t = t
         m.q[:] = reading.q1
@@ -195,12 +200,13 @@ class Experiment:
             e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
         f_true[:3] = -self.cell.contact()[0]  # the tip exerts the opposite of the plate's force on the ball
-        X_WP = self.cell.plate_pose()
+        X_WP = self.cell.plate_pose()  # None where there is no ground truth (hardware): logged as NaN
+        plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3])) if X_WP is not None else (_NAN3, _NAN3)
         self.log.append({
             "t": t, "phase": int(phase), "q": reading.q1, "qd_hat": self.m1.qd, "tau": self.tau1,
             "p_ref": p_ref, "p": T.p, "euler_ref": eul_ref, "euler": eul, "f_e": self.f_e, "f_true": f_true,
             "f_ref": f_ref, "e_pos": e_pos, "e_f": self.f_e[1] - f_ref[1], "q2": reading.q2,
-            "plate_p": X_WP[:3, 3], "plate_euler": rot_to_euler(X_WP[:3, :3]), "safety": self.safety.code,
+            "plate_p": plate_p, "plate_euler": plate_eul, "safety": self.safety.code,
         })
 
     # ------------------------------------------------------------------ phases 1-4
@@ -298,18 +304,30 @@ def _identification_json(ex: Experiment) -> dict:
 
 
 def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=None, faults=()) -> RunResult:
-    """Run `cfg` in the in-process simulated cell and write everything into `out_dir`."""
-    from ..errors import ConfigError  # noqa: PLC0415
+    """Run `cfg` and write everything into `out_dir`.
 
-    if plant is not None or ft is not None:
-        raise ConfigError("--plant / --ft (networked cell) are not available in this version; run without them")
-    if faults:
-        raise ConfigError("--fault is not available in this version; run without it")
+    Without `plant` the cell is the in-process simulation. `plant` =
+    "udp://HOST:PORT" of `compliant serve-cell` with `ft` = "netft://HOST:PORT"
+    or "modbus://HOST:PORT" runs the controllers here, in real time, against
+    the cell in that process; `faults` are `--fault` specs (runtime.faults),
+    injected in either case (runtime.plant_rig). Bad options raise ConfigError
+    before anything is written.
+    """
+    rig = None
+    if plant is not None or ft is not None or faults:
+        from ..runtime.plant_rig import PlantRig  # noqa: PLC0415
+
+        rig = PlantRig(cfg, plant, ft, faults)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "config.toml").write_text(to_toml(cfg))
-    ex = Experiment(cfg, out_dir)
-    metrics = ex.run(Progress(setup.expected_duration_s(cfg), progress, cfg["experiment.name"]))
+    progress = Progress(setup.expected_duration_s(cfg), progress, cfg["experiment.name"])
+    try:
+        ex = Experiment(cfg, out_dir, plant=None if rig is None else rig.build())
+        metrics = ex.run(progress) if rig is None else rig.run(ex, progress)
+    finally:
+        if rig is not None:
+            rig.close()
     (out_dir / "identification.json").write_text(json.dumps(_identification_json(ex), indent=2))
     save_metrics(metrics, out_dir / "metrics.json")
     from ..analysis.figures import plot_run  # noqa: PLC0415
