@@ -86,6 +86,7 @@ def bench_experiment(name: str, clean_runs: int = 1, overrides=(), seed: int = 0
         "rtf_from": f"median of {len(clean)} unsampled runs" if clean else "the sampled run (no clean run)",
         "wall_us_per_cycle": wall,
         "sampled_run": sampled,
+        "sampler_slowdown": (rtf / sampled["real_time_factor"] - 1.0) if clean and sampled["real_time_factor"] else None,
         "profile": prof,
         "us_per_cycle": {c: sh * wall for c, sh in prof["shares"].items()},
     }
@@ -99,11 +100,11 @@ def bench_experiment(name: str, clean_runs: int = 1, overrides=(), seed: int = 0
 
 
 def run(quick: bool = True, experiments=EXPERIMENTS, overrides=(), progress=None) -> dict:
-    """Every experiment: quick = one sampled run each; full = three clean + one sampled (+ cProfile of task2)."""
+    """Each experiment: quick = 1 clean + 1 sampled run; full = 3 clean + 1 sampled (+ cProfile of task2)."""
     res = []
     for name in experiments:
         if progress is not None:
             progress(name)
-        res.append(bench_experiment(name, clean_runs=0 if quick else 3, overrides=overrides,
+        res.append(bench_experiment(name, clean_runs=1 if quick else 3, overrides=overrides,
                                     cprofile=(not quick and name == "task2-parallel")))
     return {"runs": res, "targets_rtf": dict(TARGET_RTF)}

@@ -8,9 +8,13 @@ the Python stack. Shares are therefore shares of wall time.
 A C call (``mj_step``, a Pinocchio algorithm, a NumPy ufunc) is thereby
 charged to the Python function that made it, which is what we want: the
 cost of ``mujoco.mj_step`` lands in `compliant.sim`, the cost of
-``pin.computeAllTerms`` in `compliant.control.terms`. Overhead is one stack
-walk per sample (~10 us at the default 1 ms), about 1 % of the run, and it
-does not inflate small Python calls the way a tracing profiler does.
+``pin.computeAllTerms`` in `compliant.control.terms`. It does not inflate
+small Python calls the way a tracing profiler does. Overhead: the stack walk
+is ~6 us, but on this (virtualised) machine the signal delivery itself costs
+far more -- a no-op handler slows a run as much as the real one, ~15-20 % at
+1 ms. That time is spent outside Python after each sample, so it lengthens
+the sampled run without moving samples between functions: the shares stand,
+and the real-time factor is taken from unsampled runs (`end_to_end`).
 
 Bias: a signal is handled at the next check of the interpreter's eval
 breaker (after a C call returns, at a function entry or a loop jump), so a

@@ -88,7 +88,9 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
         rtfs = ", ".join(f"{x:.1f}" for x in run["rtf_runs"])
         lines.append(f"  {run['experiment']}: {run['real_time_factor']:.1f}x real time ({run['rtf_from']}: {rtfs})"
                      + (f"; target >= {lim:g}x" if lim else "")
-                     + f"; sampled run {run['sampled_run']['real_time_factor']:.1f}x")
+                     + f"; sampled run {run['sampled_run']['real_time_factor']:.1f}x"
+                     + (f" (sampler slows it {100 * run['sampler_slowdown']:.0f} %)"
+                        if run.get("sampler_slowdown") is not None else ""))
         lines.append(f"    {run['sim_time_s']:.1f} s simulated, {run['cycles']} control cycles, "
                      f"{run['wall_us_per_cycle']:.0f} us wall per cycle (40x real time needs "
                      f"{1e6 * run['control_period_s'] / 40:.0f} us)")
