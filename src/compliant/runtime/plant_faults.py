@@ -91,6 +91,8 @@ class PlantReading:
 
 _NAN6 = np.full(6, np.nan)
 _NAN6.flags.writeable = False
+_ZERO6 = np.zeros(6)
+_ZERO6.flags.writeable = False
 
 
 class FaultyPlant:
@@ -174,8 +176,7 @@ class FaultyPlant:
         if self._networked:
             self._p.write(tau1, tau2)
             return
-        t = self._reading.t if self._reading is not None else 0.0
-        if self._loss and self._lose_torque(t):
+        if self._loss and self._lose_torque(float(self._p.read().t)):  # the plant's time, not the (maybe stale) reading's
             self.held += 1  # the cell keeps the last torques (ZOH)
             self.lost += 1
             return
@@ -233,10 +234,17 @@ class LinkMonitor:
         self._window = deque(maxlen=self.limits.window)
         self._seq = self._ft_seq = self._held = self._lost = self._wall = None
         self.state_stale = self.ft_stale = 0  # consecutive cycles without a new sample
+        self._w_good = None
         self.counts = {"cycles": 0, "states_not_new": 0, "ft_not_new": 0, "held": 0, "lost": 0, "late_cycles": 0}
 
-    def __call__(self, reading, t: float, safety) -> bool:
-        """Check one reading; trip `safety` when a rule fires. False when tripped (now or before)."""
+    def __call__(self, reading, t: float, safety):
+        """Check one reading, trip `safety` when a rule fires; return the reading the estimators may use.
+
+        That is `reading` itself, except that a non-finite or unusable F/T
+        wrench is replaced by the last usable one (the supervisor has tripped
+        on it: nothing computes a command from it, and the compensation and
+        filters do not get NaN).
+        """
         c = self.counts
         c["cycles"] += 1
         now = self.clock() if self.clock is not None else None
@@ -255,9 +263,14 @@ class LinkMonitor:
         c["states_not_new"] += not new_state
         c["ft_not_new"] += not new_ft
         self._window.append(d_lost)
-        if safety.tripped:
-            return False
         w = reading.wrench
+        usable = math.isfinite(float(np.sum(w))) and getattr(reading, "ft_ok", True)
+        if usable:
+            self._w_good = w
+        else:
+            reading = replace(reading, wrench=self._w_good if self._w_good is not None else _ZERO6)
+        if safety.tripped:
+            return reading
         if not math.isfinite(float(np.sum(w))):
             safety.trip(TripReason.NON_FINITE, t, message="F/T wrench is not finite (NaN or inf from the sensor path)")
         elif not getattr(reading, "ft_ok", True):
@@ -272,7 +285,7 @@ class LinkMonitor:
             n = sum(self._window)
             safety.trip(TripReason.STALE, t, n, self.limits.max_lost,
                         f"robot link lost {n} datagrams in the last {len(self._window)} cycles (limit {self.limits.max_lost})")
-        return not safety.tripped
+        return reading
 
     def as_dict(self) -> dict:
         return dict(self.counts)

@@ -124,8 +124,8 @@ class Experiment:
 
     def _measure1(self, reading, t) -> None:
         """Robot 1's measurement: encoders, velocity estimate, model terms, compensated wrench."""
-        if self.monitor is not None:
-            self.monitor(reading, t, self.safety)  # may trip the supervisor: its safe state applies this cycle
+        if self.monitor is not None:  # may trip the supervisor (its safe state applies this cycle) and
+            reading = self.monitor(reading, t, self.safety)  # withhold an unusable wrench from the estimators
         m = self.m1
         m.t = t
         m.q[:] = reading.q1
@@ -331,8 +331,10 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     (out_dir / "identification.json").write_text(json.dumps(_identification_json(ex), indent=2))
     save_metrics(metrics, out_dir / "metrics.json")
     from ..analysis.figures import plot_run  # noqa: PLC0415
+    from ..analysis.log import PHASE_CIRCLE  # noqa: PLC0415
 
-    plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"])
+    if np.any(ex.log_data["phase"] == PHASE_CIRCLE):  # a run stopped before the circle has no time plots
+        plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"])
     return RunResult(metrics, out_dir)
 
 
