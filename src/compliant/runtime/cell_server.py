@@ -179,14 +179,15 @@ class CellServer:
             pass  # the client is gone: its silence ends the session
 
     def _send_state(self) -> None:
+        """TRUTH (when on) then STATE: on loopback, order is kept, so a state's truth is there when it is."""
         r = self.cell.read()
         seq = self._seq % rl.UINT32_MOD
-        self._send(rl.State(seq, r.t, r.q1, r.q2, self._held % rl.UINT32_MOD, self._lost % rl.UINT32_MOD, self._flags))
         if self.truth:
             tr = self.cell.truth()
             flags = (rl.FLAG_IN_CONTACT if tr.in_contact else 0) | (rl.FLAG_PLATE if tr.X_WP is not None else 0)
             X = tr.X_WP if tr.X_WP is not None else np.eye(4)
             self._send(rl.Truth(seq, tr.contact_force_W, X[:3, 3], X[:3, :3], flags))
+        self._send(rl.State(seq, r.t, r.q1, r.q2, self._held % rl.UINT32_MOD, self._lost % rl.UINT32_MOD, self._flags))
 
     def _accept(self, addr, msg) -> bool:
         if self._state == IDLE:

@@ -1,0 +1,178 @@
+"""The networked cell end to end: `compliant serve-cell` in a subprocess, the controller here, on 127.0.0.1.
+
+A shortened task-1 run (no identification, a faster circle: ~9 s in real
+time) is compared with the in-process run of the same seed. Tolerances, from
+runs on the shared, loaded 2-core development machine (measured differences
+of the mean absolute errors, networked minus in-process, over 4 runs:
+position -0.05 to -0.09 mm, force +0.07 to +0.26 N; the timing there held
+5-10 % of the plant periods on a stale torque): 0.3 mm and 0.5 N.
+
+`safety.stale_s` is raised to 0.3 s for these runs: with it the wall-clock
+watchdog of a real-time run (max(2.5 periods, stale_s), runtime.plant_rig)
+tolerates the 50-150 ms scheduler stalls this machine shows; at the default
+20 ms it trips within seconds here, as it should on a real cell.
+"""
+
+import json
+import math
+import os
+import re
+import select
+import subprocess
+import sys
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+
+from compliant.analysis.log import LOG_DIRNAME, read_log
+from compliant.cli import main
+from compliant.tasks.experiments import load_config
+from compliant.tasks.runner import run_experiment
+
+SHORT = ["identification.enabled=false", "circle.peak_speed_mps=0.1", "safety.stale_s=0.3"]
+POS_TOL_MM, FORCE_TOL_N = 0.3, 0.5
+
+
+@contextmanager
+def serve_cell(*extra, sets=SHORT, duration_s=120):
+    """A serve-cell subprocess on ephemeral ports; yields (plant URL, F/T URL, process); killed at the end."""
+    cmd = [sys.executable, "-m", "compliant.cli", "serve-cell", "task1-parallel", "--port", "0", "--ft-port", "0",
+           "--duration-s", str(duration_s), *[a for s in sets for a in ("--set", s)], *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = ""
+        for _ in range(60):  # up to 30 s for the imports and the cell on a loaded machine
+            if select.select([proc.stdout], [], [], 0.5)[0]:
+                line = proc.stdout.readline()
+                if "udp://" in line or not line:
+                    break
+        m = re.search(r"(udp://\S+) ft (\S+)", line)
+        assert m, f"serve-cell did not start: {line!r} (exit {proc.poll()})"
+        yield m.group(1), m.group(2), proc
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+        proc.stdout.close()
+
+
+@pytest.fixture(scope="module")
+def netft_cell():
+    with serve_cell() as urls:
+        yield urls
+
+
+def trips(metrics):
+    return [e for e in metrics["safety_events"] if e["trip"]]
+
+
+def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
+    plant, ft, _ = netft_cell
+    cfg = load_config("task1-parallel", None, SHORT, 0)
+    ref = run_experiment(cfg, tmp_path / "inproc", progress=False).metrics
+    net = run_experiment(cfg, tmp_path / "net", progress=False, plant=plant, ft=ft).metrics
+    assert ref["completed"] and net["completed"], trips(net)
+    dpos = net["position_error_mm"]["mean"] - ref["position_error_mm"]["mean"]
+    dforce = net["force_error_n"]["mean"] - ref["force_error_n"]["mean"]
+    print(f"networked - in-process: position mean {dpos:+.3f} mm, force mean {dforce:+.3f} N; "
+          f"loop {json.dumps(net['loop'])}; server {json.dumps(net['link']['server'])}")
+    assert abs(dpos) < POS_TOL_MM and abs(dforce) < FORCE_TOL_N
+    assert abs(net["samples"] - ref["samples"]) <= 0.05 * ref["samples"]
+    # every control cycle was one cycle of the real-time loop; nothing was lost or malformed on loopback
+    log = read_log(tmp_path / "net" / LOG_DIRNAME)
+    assert net["loop"]["count"] == len(log["t"]) and net["loop"]["gc_disabled"]
+    client, server = net["link"]["client"], net["link"]["server"]
+    assert client["states"]["lost"] == 0 and server["lost"] == 0 and net["monitor"]["lost"] == 0
+    assert client["dropped_size"] == client["dropped_header"] == client["dropped_sender"] == 0
+    assert server["dropped_size"] == server["dropped_header"] == server["dropped_invalid"] == 0
+    assert server["cycles"] >= len(log["t"]) and client["torques_sent"] == len(log["t"])
+    assert net["link"]["ft"]["received"] > len(log["t"])  # the Net F/T streams faster than the control rate
+    assert net["ground_truth"] == "sim-only channel"
+    in_circle = log["phase"] == 3
+    assert np.isfinite(log["f_true"][in_circle]).all() and np.isfinite(log["plate_p"]).all()
+    assert np.median(log["f_true"][in_circle, 1]) > 20.0  # the true contact force rides the 30 N reference
+
+
+def test_networked_faults_end_in_the_safe_state(tmp_path, netft_cell):
+    plant, ft, _ = netft_cell
+    cfg = load_config("task1-parallel", None, SHORT, 0)
+    m = run_experiment(cfg, tmp_path / "loss", progress=False, plant=plant, ft=ft, faults=["packet-loss:5%"]).metrics
+    t0 = trips(m)[0]
+    assert t0["reason"] == "stale" and "datagrams in the last 50 cycles" in t0["message"]
+    assert m["injected"]["states_lost"] > 0 and m["injected"]["torques_lost"] > 0
+    assert m["link"]["server"]["lost"] > 0 and m["link"]["client"]["states"]["lost"] > 0  # the gaps were on the wire
+    log = read_log(tmp_path / "loss" / LOG_DIRNAME)
+    assert (log["safety"][-10:] == 2).all() and not m["completed"]
+
+    m = run_experiment(cfg, tmp_path / "stall", progress=False, plant=plant, ft=ft, faults=["overrun@0.998s:400ms"]).metrics
+    t0 = trips(m)[0]
+    assert t0["reason"] == "watchdog" and t0["value"] > 0.4 and t0["limit"] == 0.3
+    log = read_log(tmp_path / "stall" / LOG_DIRNAME)
+    i0 = int(np.argmax(log["safety"] != 0))
+    assert log["t"][i0] == pytest.approx(t0["t"]) and (log["safety"][i0:] == 3).all()
+    assert m["loop"]["overruns"] >= 1 and m["loop"]["missed_deadlines"] >= 99
+
+
+def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
+    cfg = load_config("task1-parallel", None, SHORT, 0)
+    with serve_cell("--ft-protocol", "modbus", "--no-truth", "--sessions", "1") as (plant, ft, proc):
+        assert ft.startswith("modbus://")
+        res = run_experiment(cfg, tmp_path, progress=False, plant=plant, ft=ft, faults=["ft-dropout@0.5s:1s"])
+        out, _ = proc.communicate(timeout=10)  # one session: the server exits after it
+    m = res.metrics
+    t0 = trips(m)[0]
+    assert t0["reason"] == "stale" and "F/T sample number has not advanced" in t0["message"]
+    assert t0["t"] == pytest.approx(0.5 + 0.3, abs=0.1)  # more than stale_s after the last sample
+    assert m["ground_truth"] == "none" and m["contact_lost_s"] is None
+    log = read_log(tmp_path / LOG_DIRNAME)
+    assert np.isnan(log["f_true"][:, :3]).all() and np.isnan(log["plate_p"]).all() and np.isnan(log["plate_euler"]).all()
+    assert np.isfinite(log["f_e"]).all() and np.abs(log["f_e"][:, :3]).max() < 5.0  # WAGO-read, compensated, no contact yet
+    assert m["link"]["ft"]["reads"] >= len(log["t"])
+    session = json.loads(re.search(r"session (\{.*\})", out).group(1))
+    assert session["end"] == "bye" and session["cycles"] >= len(log["t"])
+
+
+def test_a_cell_served_from_another_seed_is_refused(tmp_path, netft_cell, capsys):
+    plant, ft, _ = netft_cell
+    out = tmp_path / "x"
+    args = ["run", "task1-parallel", "--quiet", "--out", str(out), "--plant", plant, "--ft", ft,
+            *[a for s in SHORT for a in ("--set", s)]]
+    assert main(args + ["--seed", "1"]) == 2
+    assert "same experiment" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--plant", "tcp://127.0.0.1:5", "--ft", "netft://127.0.0.1:6"], "scheme 'tcp' is not supported"),
+    (["--plant", "udp://127.0.0.1", "--ft", "netft://127.0.0.1:6"], "needs a port"),
+    (["--plant", "udp://127.0.0.1:70000", "--ft", "netft://127.0.0.1:6"], "out of range"),
+    (["--plant", "udp://127.0.0.1:5", "--ft", "ati://127.0.0.1:6"], "netft://HOST:PORT or modbus://HOST:PORT"),
+    (["--plant", "udp://127.0.0.1:5"], "needs --ft"),
+    (["--ft", "netft://127.0.0.1:6"], "needs --plant"),
+])
+def test_cli_url_errors_exit_2(tmp_path, capsys, extra, words):
+    out = tmp_path / "x"
+    assert main(["run", "task1-parallel", "--quiet", "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_serve_cell_cli_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["serve-cell", "--ft-protocol", "rdt"])
+    assert e.value.code == 2
+    assert main(["serve-cell", "--duration-s", "0"]) == 2 and "--duration-s" in capsys.readouterr().err
+    assert main(["serve-cell", "task1"]) == 2  # a pair is not one cell
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("COMPLIANT_SLOW"), reason="full-length networked task 1 (~75 s wall); set COMPLIANT_SLOW=1")
+def test_full_networked_task1_with_identification(tmp_path):
+    sets = ["safety.stale_s=0.3"]
+    cfg = load_config("task1-parallel", None, sets, 0)
+    ref = run_experiment(cfg, tmp_path / "inproc", progress=False).metrics
+    with serve_cell(sets=sets, duration_s=200) as (plant, ft, _):
+        net = run_experiment(cfg, tmp_path / "net", progress=False, plant=plant, ft=ft).metrics
+    assert ref["completed"] and net["completed"], trips(net)
+    assert abs(net["position_error_mm"]["mean"] - ref["position_error_mm"]["mean"]) < POS_TOL_MM
+    assert abs(net["force_error_n"]["mean"] - ref["force_error_n"]["mean"]) < FORCE_TOL_N
+    assert math.isfinite(net["loop"]["lateness_s"]["median"])
