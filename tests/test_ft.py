@@ -233,3 +233,22 @@ def test_compensation_bad_input(robot):
         comp.f_e(None, np.zeros(6), X_WS=np.eye(3), X_WE=np.eye(4))
     with pytest.raises(ConfigError, match="ToolGravityModel"):
         FTCompensator(robot, np.zeros(6), (1.0, np.zeros(3)))
+
+
+def test_trusted_path_equals_checked_path_and_lets_nan_through():
+    import numpy as np
+    from compliant.robots import rx160
+    from compliant.sensors.ft import FTCompensator, ToolGravityModel
+
+    r = rx160(sensor_mount_deg=20.0)
+    comp = FTCompensator(r, [1, -2, 3, 0.1, 0.2, -0.1], ToolGravityModel(1.2, [0.001, -0.002, 0.05]))
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = rng.uniform(-1, 1, 6)
+        reading = rng.normal(size=6) * 10
+        X_WS, X_WE = comp.poses(q)
+        fast = comp.f_e_trusted(reading, X_WS[:3, :3], X_WE[:3, 3] - X_WS[:3, 3])
+        np.testing.assert_allclose(fast, comp.f_e(q, reading), atol=1e-12)
+    bad = reading.copy()
+    bad[2] = np.nan
+    assert np.isnan(comp.f_e_trusted(bad, X_WS[:3, :3], X_WE[:3, 3] - X_WS[:3, 3])).any()

@@ -7,6 +7,7 @@ never a traceback; a failed or safety-stopped run exits with 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .errors import CompliantError, ConfigError
@@ -60,6 +61,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # The control cycle works on 6x6 matrices: a threaded BLAS only adds wake-up stalls (measured: dpotri
+    # 2.05 -> 1.05 us, and 9-12 ms stalls under load, see docs/benchmarks.md). Before numpy is imported;
+    # an explicit OPENBLAS_NUM_THREADS in the environment wins.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = _parser()
     args = parser.parse_args(argv)
     if args.cmd is None:

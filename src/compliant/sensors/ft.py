@@ -169,6 +169,15 @@ class FTCompensator:
         """Contact wrench on the tool at S, S axes (eq. 2.70)."""
         return _wrench(reading_S, "reading_S") - self.bias - self.tool_model.wrench_S(R_WS)
 
+    def f_e_trusted(self, reading_S, R_WS, p_SE_W) -> np.ndarray:
+        """f_e (6,) from arrays the control cycle already holds: reading (6,), R_WS (3, 3), p_E - p_S (3,) in W.
+
+        The hot-path form of `f_e`: no shape or finiteness checks, so a NaN
+        reading passes through to the safety supervisor (which trips on it)
+        instead of raising in the middle of a cycle.
+        """
+        return _tip_from(reading_S - self.bias - self.tool_model.wrench_S(R_WS), R_WS, p_SE_W)
+
     def f_e(self, q, reading_S, X_WS=None, X_WE=None) -> np.ndarray:
         """f_e (6,) at the tip, W axes (eqs. 2.70-2.72). q may be None when both poses are given."""
         if X_WS is None or X_WE is None:

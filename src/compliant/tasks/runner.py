@@ -133,10 +133,8 @@ class Experiment:
         T = self.terms.update(m.q, m.qd, self.f_e)  # tool length from the last cycle's f_e
         m.terms = T
         if self.comp is not None:
-            X_WS = pin.updateFramePlacement(self.terms.model, self.terms.data, self.fid_S).homogeneous
-            X_WE = np.eye(4)
-            X_WE[:3, :3], X_WE[:3, 3] = T.R, T.p
-            f = self.comp.f_e(None, reading.wrench, X_WS, X_WE)
+            oMs = pin.updateFramePlacement(self.terms.model, self.terms.data, self.fid_S)
+            f = self.comp.f_e_trusted(reading.wrench, oMs.rotation, T.p - oMs.translation)
             if self.wf is not None:
                 f = self.wf.step(f)
             self.f_e[:] = f
