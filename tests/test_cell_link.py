@@ -15,7 +15,8 @@ import pytest
 
 from compliant.errors import ConfigError, DeviceError
 from compliant.runtime import robot_link as rl
-from compliant.runtime.cell_client import UDPCell, parse_ft_url, parse_plant_url
+from compliant.runtime.cell_client import UDPCell
+from compliant.runtime.plant_rig import parse_ft_url, parse_plant_url
 from compliant.runtime.cell_server import CellServer, cell_fingerprint
 from compliant.runtime.interfaces import WrenchSample
 from compliant.tasks import setup

@@ -165,7 +165,7 @@ def test_serve_cell_cli_errors_exit_2(capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("COMPLIANT_SLOW"), reason="full-length networked task 1 (~75 s wall); set COMPLIANT_SLOW=1")
+@pytest.mark.skipif(not os.environ.get("COMPLIANT_SLOW"), reason="full-length networked task 1 (~55 s wall); set COMPLIANT_SLOW=1")
 def test_full_networked_task1_with_identification(tmp_path):
     sets = ["safety.stale_s=0.3"]
     cfg = load_config("task1-parallel", None, sets, 0)

@@ -1,44 +1,38 @@
-"""The controller's side of a networked cell: URLs, the plant proxy `UDPCell`, real-time pacing.
+"""The controller's side of a networked cell: `UDPCell`, the plant proxy of `compliant serve-cell`.
 
-    udp = UDPCell(cell_config, "127.0.0.1", 50250, ft=make_ft_sensor("netft", "127.0.0.1", 49152, cell_config),
+    udp = UDPCell(cell_config, "127.0.0.1", 50250, ft=NetFTDriver("127.0.0.1", 49152),
                   fingerprint=cell_fingerprint(cfg))
-    metrics, loop = run_realtime(lambda: experiment.run(progress), udp)
+    metrics, loop = plant_rig.run_realtime(lambda: experiment.run(progress), udp, duration_s=...)
 
 `UDPCell` has the methods of `sim.cell.Cell` that the experiment runner uses
-(`reset`, `read`, `write`, `step`, `truth`, `warnings`, `counters`,
-`home_q1`, `home_q2`, `config`, `plate_load_F`), so the runner does not know
-it talks to another process. Its readings are `plant_faults.PlantReading`s:
-the newest joint state from the robot link (`runtime.robot_link`) and the
-newest sample of the F/T sensor (a `NetFTDriver` or a `WagoFTReader`).
+(`reset`, `read`, `write`, `step`, `contact`, `plate_pose`, `warnings`,
+`counters`, `home_q1`, `home_q2`, `config`, `plate_load_F`), so the runner
+does not know it talks to another process. Its readings are
+`plant_faults.PlantReading`s: the newest joint state from the robot link
+(`runtime.robot_link`) and the newest sample of the F/T sensor (a
+`NetFTDriver` or a `WagoFTReader`).
 
-Real time. `run_realtime` runs the experiment in a worker thread and a
-`FixedRateLoop` in the calling thread; each loop cycle lets the worker run one
-control cycle: `read()` (newest joint state and F/T sample), the controllers,
-`write()` (one TORQUE datagram answering the state used), `step()` (the
-cycle is over; the next `read()` waits for the next tick). Before the loop
-starts, its phase is set `phase_s` (default half a period) after the arrival
-of the server's state datagrams, so each cycle reads a state that has just
-arrived and its torques reach the server before the server's next tick.
+One control cycle: `read()` (the first read of a cycle waits for the tick
+of the real-time loop, `plant_rig.Pacer`, then drains the link and reads the
+F/T sensor), the controllers, `write()` (one TORQUE datagram answering the
+state used), `step()` (the cycle is over). Without a pacer (`pacer` None)
+the next read waits for the server's next state instead (lockstep).
 
 F/T samples without data (a timeout: NaN wrench) do not reach the
 controller: the last sample is repeated with its sequence number, and the
 link monitor's stale rule decides. Samples with data flagged unusable
 (device status, saturation) are passed on with `ft_ok=False`.
 
-Ground truth: with the server's sim-only TRUTH channel on, `truth()`
-returns the contact force and plate pose of the state in use; without it
-(or if that datagram is missing) `truth()` is None and the runner logs NaN,
-as on hardware.
+Ground truth: with the server's sim-only TRUTH channel on, `contact()` and
+`plate_pose()` give the truth of the state in use; without it they give NaN
+and None and the runner logs NaN, as on hardware.
 """
 
 from __future__ import annotations
 
-import gc
 import select
 import socket
-import threading
 import time
-import urllib.parse
 
 import numpy as np
 
@@ -46,59 +40,10 @@ from .._check import vec
 from ..drivers.rdt import SequenceTracker
 from ..errors import ConfigError, DeviceError
 from . import robot_link as rl
-from .loop import FixedRateLoop, LoopResult, LoopStats, OverrunPolicy
 from .plant_faults import PlantReading
 
-PLANT_SCHEMES = ("udp",)
 _NAN3 = np.full(3, np.nan)
 _NAN3.flags.writeable = False
-FT_SCHEMES = ("netft", "modbus")
-
-
-def _parse(url: str, schemes: tuple[str, ...], what: str) -> tuple[str, str, int]:
-    form = " or ".join(f"{s}://HOST:PORT" for s in schemes)
-    if not isinstance(url, str) or not url.strip():
-        raise ConfigError(f"{what} URL must be a non-empty string like {form}, got {url!r}")
-    try:
-        p = urllib.parse.urlsplit(url.strip())
-        port = p.port
-    except ValueError as e:
-        raise ConfigError(f"{what} URL {url!r}: {e}; valid: {form} with PORT in 1..65535") from e
-    if p.scheme not in schemes:
-        raise ConfigError(f"{what} URL {url!r}: scheme {p.scheme or '(none)'!r} is not supported; valid: {form}")
-    if not p.hostname:
-        raise ConfigError(f"{what} URL {url!r} has no host; valid: {form}")
-    if port is None or not 1 <= port <= 65535:
-        raise ConfigError(f"{what} URL {url!r} needs a port in 1..65535; valid: {form}")
-    if p.path not in ("", "/") or p.query or p.fragment or p.username or p.password:
-        raise ConfigError(f"{what} URL {url!r} must be exactly {form} (no path, query or user)")
-    return p.scheme, p.hostname, port
-
-
-def parse_plant_url(url: str) -> tuple[str, int]:
-    """`udp://HOST:PORT` -> (host, port); ConfigError naming the bad part."""
-    _, host, port = _parse(url, PLANT_SCHEMES, "--plant")
-    return host, port
-
-
-def parse_ft_url(url: str) -> tuple[str, str, int]:
-    """`netft://HOST:PORT` or `modbus://HOST:PORT` -> (protocol, host, port)."""
-    return _parse(url, FT_SCHEMES, "--ft")
-
-
-def make_ft_sensor(protocol: str, host: str, port: int, cell_config, timeout_s: float = 0.001):
-    """The F/T driver for a served cell: Net F/T (RDT, 1e6 counts per unit) or WAGO (the cell's analog gains)."""
-    if protocol == "netft":
-        from ..drivers.netft import NetFTDriver  # noqa: PLC0415
-
-        return NetFTDriver(host, port, 1e6, 1e6, timeout_s=timeout_s)
-    if protocol == "modbus":
-        from ..drivers.wago import WagoFTReader  # noqa: PLC0415
-        from ..drivers.wago_analog import WrenchScaling  # noqa: PLC0415
-
-        scaling = WrenchScaling.from_gains(cell_config.ft.wago_gains)
-        return WagoFTReader(host, port, scaling=scaling, timeout_s=max(timeout_s, 0.002))
-    raise ConfigError(f"F/T protocol {protocol!r} is invalid; valid: {', '.join(FT_SCHEMES)}")
 
 
 class UDPCell:
@@ -138,7 +83,7 @@ class UDPCell:
         self.ft = ft
         self.sock = rl.udp_socket("127.0.0.1" if ip.startswith("127.") else "0.0.0.0", 0)
         self.link = rl.LinkCounters()
-        self.pacer: Pacer | None = None
+        self.pacer = None  # plant_rig.Pacer in real-time runs
         self.welcome: rl.Welcome | None = None
         self.server_stats: rl.Stats | None = None
         self.counts = {"torques_sent": 0, "states_held": 0, "ft_no_data": 0, "ft_unusable": 0, "truth_missing": 0,
@@ -365,107 +310,3 @@ class UDPCell:
                 arrival = time.perf_counter()
                 if self._absorb():
                     return arrival
-
-
-class Pacer:
-    """Hands one control cycle at a time from the loop's thread to the experiment's thread."""
-
-    def __init__(self):
-        self._go, self._done = threading.Semaphore(0), threading.Semaphore(0)
-        self.waiting, self.finished = threading.Event(), threading.Event()
-        self._ended = False
-
-    def wait_tick(self) -> None:  # experiment thread
-        self.waiting.set()
-        self._go.acquire()
-        if self._ended:
-            raise DeviceError("the real-time loop ended before the experiment did")
-
-    def cycle_done(self) -> None:  # experiment thread
-        self._done.release()
-
-    def finish(self) -> None:  # experiment thread, at its end
-        self.finished.set()
-        self._done.release()
-
-    def cycle(self, k: int, t: float) -> bool:  # loop thread: the FixedRateLoop callback
-        if self.finished.is_set():
-            return False
-        self._go.release()
-        self._done.acquire()
-        return not self.finished.is_set()
-
-    def end(self) -> None:  # loop thread, after the loop
-        self._ended = True
-        self._go.release()
-
-
-def _without_last(res: LoopResult) -> LoopResult:
-    """Drop the final cycle, which held the experiment's post-processing (metrics, not control)."""
-    s = res.stats
-    if s.count < 2:
-        return res
-    overran = s.lateness_s[-1] + s.compute_s[-1] > s.period_s
-    stats = LoopStats(s.period_s, s.compute_s[:-1].copy(), s.lateness_s[:-1].copy(), s.overruns - int(overran),
-                      s.max_consecutive_overruns, s.missed_deadlines, s.gc_disabled)
-    return LoopResult(stats, res.stop_reason, res.trip)
-
-
-def run_realtime(fn, udp: UDPCell, *, duration_s: float, faults=(), overrun_policy: OverrunPolicy | None = None,
-                 join_timeout_s: float = 30.0):
-    """Run `fn()` (an experiment using `udp`) paced by a FixedRateLoop at udp.period_s; return (fn(), LoopResult).
-
-    `duration_s` bounds the loop; `faults` are given to the loop (its
-    `Overrun` faults stall a cycle). Exceptions of `fn` are re-raised here.
-    """
-    pacer = Pacer()
-    udp.pacer = pacer
-    box: dict = {}
-
-    def work():
-        try:
-            box["value"] = fn()
-        except BaseException as e:  # noqa: BLE001  re-raised in the caller's thread
-            box["error"] = e
-        finally:
-            pacer.finish()
-
-    th = threading.Thread(target=work, name="compliant-experiment", daemon=True)
-    th.start()
-    result = None
-    gc_was_enabled = gc.isenabled()
-    try:
-        while not pacer.waiting.wait(0.05):
-            if pacer.finished.is_set():
-                break
-        if not pacer.finished.is_set():
-            # The loop's schedule starts one period after run() is called; with the garbage collector
-            # handled here (collected, frozen, disabled) that call is the only delay, so the phase set
-            # below holds. GC pauses reach ~20 ms (design.md): none during the run.
-            loop = FixedRateLoop(period_s=udp.period_s, overrun_policy=overrun_policy or OverrunPolicy("count"),
-                                 faults=tuple(faults), manage_gc=False)
-            gc.collect()
-            gc.freeze()
-            gc.disable()
-            T = udp.period_s
-            arrival = udp.align()
-            target = arrival + udp.phase_s  # first deadline: a state arrival + phase, whole periods later
-            while target - T < time.perf_counter() + 0.002:
-                target += T
-            start = target - T
-            time.sleep(max(0.0, start - time.perf_counter() - 0.001))
-            while time.perf_counter() < start:
-                pass
-            result = loop.run(pacer.cycle, duration_s=duration_s)
-            result.stats.gc_disabled = True
-    finally:
-        pacer.end()
-        th.join(timeout=join_timeout_s)
-        gc.unfreeze()
-        if gc_was_enabled:
-            gc.enable()
-    if "error" in box:
-        raise box["error"]
-    if th.is_alive():
-        raise DeviceError(f"the experiment thread did not end within {join_timeout_s:g} s of the loop")
-    return box.get("value"), (_without_last(result) if result is not None and result.stop_reason == "callback" else result)
