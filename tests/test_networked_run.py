@@ -3,8 +3,8 @@
 A shortened task-1 run (no identification, a faster circle: ~9 s in real
 time) is compared with the in-process run of the same seed. Tolerances, from
 runs on the shared, loaded 2-core development machine (measured differences
-of the mean absolute errors, networked minus in-process, over 6 runs:
-position -0.09 to +0.06 mm, force +0.005 to +0.26 N; the timing there held
+of the mean absolute errors, networked minus in-process, over 8 runs:
+position -0.10 to +0.06 mm, force +0.005 to +0.26 N; the timing there held
 5-10 % of the plant periods on a stale torque): 0.3 mm and 0.5 N.
 
 `safety.stale_s` is raised to 0.3 s for these runs: with it the wall-clock
