@@ -7,10 +7,10 @@ of the mean absolute errors, networked minus in-process, over 8 runs:
 position -0.10 to +0.06 mm, force +0.005 to +0.26 N; the timing there held
 5-10 % of the plant periods on a stale torque): 0.3 mm and 0.5 N.
 
-`safety.stale_s` is raised to 0.3 s for these runs: with it the wall-clock
-watchdog of a real-time run (max(2.5 periods, stale_s), runtime.plant_rig)
+`safety.stale_s` and `safety.watchdog_s` are raised to 0.3 s for these runs: the wall-clock
+watchdog of a real-time run (runtime.plant_rig) then
 tolerates the 50-150 ms scheduler stalls this machine shows; at the default
-20 ms it trips within seconds here, as it should on a real cell.
+10 ms it trips within seconds here, as it should on a real cell.
 """
 
 import json
@@ -30,7 +30,7 @@ from compliant.cli import main
 from compliant.tasks.experiments import load_config
 from compliant.tasks.runner import run_experiment
 
-SHORT = ["identification.enabled=false", "circle.peak_speed_mps=0.1", "safety.stale_s=0.3"]
+SHORT = ["identification.enabled=false", "circle.peak_speed_mps=0.1", "safety.stale_s=0.3", "safety.watchdog_s=0.3"]
 POS_TOL_MM, FORCE_TOL_N = 0.3, 0.5
 
 
@@ -167,7 +167,7 @@ def test_serve_cell_cli_errors_exit_2(capsys):
 @pytest.mark.slow
 @pytest.mark.skipif(not os.environ.get("COMPLIANT_SLOW"), reason="full-length networked task 1 (~55 s wall); set COMPLIANT_SLOW=1")
 def test_full_networked_task1_with_identification(tmp_path):
-    sets = ["safety.stale_s=0.3"]
+    sets = ["safety.stale_s=0.3", "safety.watchdog_s=0.3"]
     cfg = load_config("task1-parallel", None, sets, 0)
     ref = run_experiment(cfg, tmp_path / "inproc", progress=False).metrics
     with serve_cell(sets=sets, duration_s=200) as (plant, ft, _):

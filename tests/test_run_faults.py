@@ -197,7 +197,7 @@ def safe_law(log, i, robot, q_trip, damping_per_s=10.0):
     ("ft-nan@0.998s", "non_finite", 1.0, "not finite"),  # fault times between two cycles (t = k 4 ms)
     ("ft-status@0.998s", "non_finite", 1.0, "device status"),
     ("ft-dropout@0.998s:0.2s", "stale", 1.0 + 5 * T, "F/T sample number has not advanced for 6 cycles"),
-    ("overrun@0.998s:20ms", "watchdog", 1.0 + T, "24.00 ms exceeds the watchdog 20.00 ms"),
+    ("overrun@0.998s:20ms", "watchdog", 1.0 + T, "24.00 ms exceeds the watchdog 10.00 ms"),
     ("packet-loss:5%", "stale", None, "lost 6 datagrams in the last 50 cycles"),
 ])
 def test_fault_run_ends_in_the_safe_state_with_the_reason_logged(tmp_path, spec, reason, t_detect, words):

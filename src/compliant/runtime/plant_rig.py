@@ -259,9 +259,7 @@ class PlantRig:
             clock = self.plant.clock
         else:
             clock = None
-        ex.safety.clock = clock
-        if clock is not None:  # a cycle gap is measurements not advancing: the stale limit applies to it too
-            ex.safety.watchdog_s = max(ex.safety.watchdog_s, cfg["safety.stale_s"])
+        ex.safety.clock = clock  # the watchdog (safety.watchdog_s) judges cycle gaps on this clock
         self.monitor = ex.monitor = LinkMonitor(cfg["control.period_s"], LinkLimits(stale_s=cfg["safety.stale_s"]), clock)
         if self.net is None:
             metrics = ex.run(progress)

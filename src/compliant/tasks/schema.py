@@ -106,6 +106,7 @@ SCHEMA = Schema(
         F("safety.contact_loss_s", "float", 0.5, "trip after contact has been lost this long in phase 3", "s", 0.004, 10.0),
         F("safety.contact_loss_trip", "bool", True, "false: losing contact in phase 3 is recorded (metrics contact_lost_s) but does not stop the run (basic impedance, Z3, is expected to lose it when the plate recedes more than force_n / K)"),
         F("safety.stale_s", "float", 0.02, "trip when measurements stop advancing this long", "s", 0.001, 1.0),
+        F("safety.watchdog_s", "float", 0.01, "trip when one control cycle takes longer than this (2.5 periods at 250 Hz; a real-time run on a non-real-time kernel needs more)", "s", 0.002, 1.0),
         F("safety.speed_margin", "float", 1.0, "fraction of the maximum joint speeds that trips", "", 0.05, 1.0),
         F("safety.max_torque_step_nm", "float", 10.0, "largest joint-torque change a controller switch may cause in one cycle", "N m", 0.1, 500.0),
         # ---------------------------------------------------------------- log

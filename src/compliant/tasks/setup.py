@@ -166,6 +166,7 @@ def safety(cfg: dict, robot) -> SafetySupervisor:
         contact_loss_n=cfg["safety.contact_loss_n"],
         contact_loss_s=cfg["safety.contact_loss_s"],
         stale_s=cfg["safety.stale_s"],
+        watchdog_s=cfg["safety.watchdog_s"],
         speed_margin=cfg["safety.speed_margin"],
     )
     return SafetySupervisor(robot, lim, period_s=cfg["control.period_s"])
