@@ -33,7 +33,7 @@ from .._check import vec
 from ..errors import ConfigError
 from ..robots.model import Robot
 from .config import CellConfig
-from .forces import FrictionCorrection, SpringForce
+from .forces import FrictionCorrection, PlantForces, SpringForce
 from .geometry import home_q1, home_q2
 from .hold import JointHold
 from .inertia import Body
@@ -122,6 +122,7 @@ class Cell:
                     arms.append((dofs, robot.friction.params))
         self._fric = FrictionCorrection(arms, m.nv) if arms else None
         self._spring = SpringForce(self._q_spring, self._v_spring)
+        self._forces = PlantForces(self._fric, self._spring)
         seeds = np.random.SeedSequence(int(seed)).spawn(1)
         self.ft = FTSensor(config.ft, np.random.default_rng(seeds[0]))
         self.enc1 = Encoders(self.robot1.limits.encoder_res, config.encoder)
@@ -277,13 +278,12 @@ class Cell:
         if self._hold is not None and not self._tau2_written:
             tau2 = self._hold(self._reading.q2)
             d.ctrl[self._a2] = self._clip(tau2, self._tau_max2, "tau2_saturated")
-        fric, spring = self._fric, self._spring
+        apply, step = self._forces.apply, mujoco.mj_step
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied  # views into MjData, valid across steps
         contacts = 0
         for _ in range(self.n_substeps):
-            if fric is not None:
-                fric.apply(d.qvel, d.qfrc_applied)
-            spring.apply(d.qpos, d.qfrc_applied)
-            mujoco.mj_step(m, d)
+            apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
+            step(m, d)
             contacts += d.ncon > 0
         mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
         cnt = self.counters

@@ -104,3 +104,32 @@ class SpringForce:
     def apply(self, qpos, qfrc_applied) -> None:
         qfrc_applied[self.v] = -self._f(qpos[self.q])
 
+
+class PlantForces:
+    """Both applied forces of one physics substep in one call: `apply(qpos, qvel, qfrc_applied)`.
+
+    The same values as ``friction.apply(qvel, qfrc_applied)`` followed by
+    ``spring.apply(qpos, qfrc_applied)`` (the same matrix products, table
+    lookups and order), with the products written into preallocated
+    buffers and `qfrc_applied` (hot path: four calls per control period).
+    `friction` may be None (only the spring).
+    """
+
+    def __init__(self, friction: FrictionCorrection | None, spring: SpringForce):
+        self.friction = friction
+        self.spring = spring
+        self._fric_on = friction is not None and friction.active
+        self._fric_tab = self._fric_on and friction.tabulated
+        self._u = np.empty(friction.K.shape[0]) if friction is not None else None
+
+    def apply(self, qpos, qvel, qfrc_applied) -> None:
+        """Overwrite qfrc_applied with the friction correction (if on), then set the spring's dof to -F(x)."""
+        if self._fric_tab:
+            f, u = self.friction, self._u
+            np.matmul(f._Ku, qvel, out=u)
+            np.matmul(f._KTdF, _interp(u, f._U, f._G), out=qfrc_applied)
+        elif self._fric_on:
+            qfrc_applied[:] = self.friction.torque(qvel)
+        s = self.spring
+        qfrc_applied[s.v] = -s._f(qpos.item(s.q))  # a Python float: cheaper scalar arithmetic, same value
+
