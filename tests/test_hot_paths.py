@@ -43,3 +43,40 @@ def test_plant_forces_without_friction_touch_only_the_spring(cell):
     expect = np.arange(cell.model.nv, dtype=float)
     expect[cell._v_spring] = -cell._spring.force(0.01)
     assert np.array_equal(out, expect)
+
+
+def _measure_reference(cfg, rng, w):
+    """FTSensor.measure as first written: plain array expressions, one standard_normal(6) per sample."""
+    from compliant.sim.sensors import FT_RANGE, FT_RESOLUTION
+
+    w = np.asarray(w, float) + np.array(cfg.bias)
+    if cfg.noise_counts > 0:
+        w += cfg.noise_counts * FT_RESOLUTION * rng.standard_normal(6)
+    sat = np.abs(w) >= FT_RANGE
+    status = 0
+    if sat.any():
+        w = np.minimum(np.maximum(w, -FT_RANGE), FT_RANGE)
+        status = int(np.sum(np.left_shift(1, np.nonzero(sat)[0])))
+    raw = np.rint(w * (1.0 / FT_RESOLUTION)).astype(np.int64)
+    return raw * FT_RESOLUTION, raw, status
+
+
+@pytest.mark.parametrize("noise", [0.0, 1.0, 3.5])
+def test_ft_measure_equals_reference_and_keeps_the_noise_stream(noise):
+    from compliant.sim.sensors import FT_RANGE, FTSensor, FTSensorConfig
+
+    cfg = FTSensorConfig(noise_counts=noise)
+    s, rng_ref = FTSensor(cfg, np.random.default_rng(11)), np.random.default_rng(11)
+    gen = np.random.default_rng(5)
+    held = []
+    for k in range(300):
+        w = gen.normal(size=6) * FT_RANGE * (0.3 if k % 3 else 1.3)  # every third sample saturates somewhere
+        if k == 7:
+            w = FT_RANGE.copy()  # exactly at the range: saturated (>=)
+        m = s.measure(w)
+        out, raw, status = _measure_reference(cfg, rng_ref, w)
+        assert np.array_equal(m.wrench, out) and np.array_equal(m.raw, raw) and m.status == status
+        assert not m.wrench.flags.writeable and not m.raw.flags.writeable
+        held.append((m, out))
+    assert all(np.array_equal(m.wrench, out) for m, out in held)  # earlier samples are not overwritten by later ones
+    assert s.rng.standard_normal() == rng_ref.standard_normal()  # the same number of draws was consumed

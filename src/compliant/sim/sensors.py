@@ -112,6 +112,8 @@ class FTSensor:
         self.gains = np.array(config.wago_gains)
         self._noisy = config.noise_counts > 0
         self._inv_res = 1.0 / FT_RESOLUTION
+        self._range = FT_RANGE.tolist()
+        self._w, self._c = np.empty(6), np.empty(6)  # measure's working buffers
         self._buf: list[FTSample] = []
         self._n = config.latency_samples + 1
         self._k = 0
@@ -121,20 +123,26 @@ class FTSensor:
         w = np.asarray(wrench, dtype=float)
         if w.shape != (6,):
             raise ShapeError(f"F_S_S must have shape (6,), got {w.shape}")
-        w = w + self.bias
+        w = np.add(w, self.bias, out=self._w)  # working buffer; the returned arrays are new each call
         if self._noisy:
-            w += self.noise_std * self.rng.standard_normal(6)
-        sat = np.abs(w) >= FT_RANGE
+            n = self.rng.standard_normal(6)  # the one draw per sample (its order fixes the noise of a seed)
+            n *= self.noise_std
+            w += n
+        a, b, c, d, e, f = w.tolist()
+        ra, rb, rc, rd, re, rf = self._range
         status = 0
-        if sat.any():
+        if abs(a) >= ra or abs(b) >= rb or abs(c) >= rc or abs(d) >= rd or abs(e) >= re or abs(f) >= rf:
+            sat = np.abs(w) >= FT_RANGE
             w = np.minimum(np.maximum(w, -FT_RANGE), FT_RANGE)
             status = int(np.sum(np.left_shift(1, np.nonzero(sat)[0])))
         if self.config.wago:
             raw = np.asarray(volts_to_register(w / self.gains), dtype=np.int64)
             out = np.asarray(register_to_volts(raw), dtype=float) * self.gains
         else:
-            raw = np.rint(w * self._inv_res).astype(np.int64)
-            out = raw * FT_RESOLUTION
+            counts = np.multiply(w, self._inv_res, out=self._c)
+            np.rint(counts, out=counts)
+            raw = counts.astype(np.int64)
+            out = counts * FT_RESOLUTION  # = raw * FT_RESOLUTION: the counts are exact integers in float64
         out.setflags(write=False)
         raw.setflags(write=False)
         return FTSample(out, raw, status)
