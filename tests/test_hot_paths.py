@@ -80,3 +80,33 @@ def test_ft_measure_equals_reference_and_keeps_the_noise_stream(noise):
         held.append((m, out))
     assert all(np.array_equal(m.wrench, out) for m, out in held)  # earlier samples are not overwritten by later ones
     assert s.rng.standard_normal() == rng_ref.standard_normal()  # the same number of draws was consumed
+
+
+def _kalman_reference_step(kv, x, z):
+    """KalmanVelocity.step as first written, row by row, on a copy of the state x."""
+    T = kv.T
+    x[0] += x[1] * T
+    if kv.model == "ca":
+        x[0] += x[2] * (0.5 * T * T)
+        x[1] += x[2] * T
+    x += kv.K * (z - x[0])
+    return x
+
+
+@pytest.mark.parametrize("model", ["ca", "cv"])
+def test_kalman_velocity_step_equals_the_row_by_row_update(model):
+    from compliant.sensors.filters import KalmanVelocity
+
+    kv = KalmanVelocity.for_bandwidth(0.004, [1e-5, 2e-5, 3e-5, 4e-5, 5e-5, 6e-5], 20.0, model=model)
+    rng = np.random.default_rng(2)
+    z = rng.normal(size=6)
+    kv.reset(z)
+    ref = kv.x.copy()
+    for k in range(500):
+        z = z + 0.004 * np.sin(0.01 * k + np.arange(6)) + rng.normal(size=6) * 1e-5
+        qd = kv.step(z)
+        ref = _kalman_reference_step(kv, ref, z)
+        assert np.array_equal(kv.x, ref)
+        assert qd is kv.qd and np.array_equal(qd, ref[1])
+    kv.reset(np.zeros(6))  # reset in place keeps the step's views on the state
+    assert np.array_equal(kv.step(np.ones(6)), _kalman_reference_step(kv, np.zeros_like(ref), np.ones(6))[1])

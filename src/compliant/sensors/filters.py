@@ -149,6 +149,13 @@ class KalmanVelocity:
         self.q, self.qd = self.x[0], self.x[1]
         self._nu = np.zeros(n)
         self._tmp = np.zeros(n)
+        # step's views and buffers: ca predicts rows (q, qd) from (qd, qdd), cv row q from qd
+        self._ca = model == "ca"
+        self._x_lo, self._x_hi = (self.x[0:2], self.x[1:3]) if self._ca else (self.x[0], self.x[1])
+        self._t_hi = np.zeros(self._x_hi.shape)
+        self._half_T2 = 0.5 * T * T
+        self._qdd = self.x[2] if self._ca else None
+        self._Knu = np.zeros((k, n))
         self._started = False
 
     @classmethod
@@ -195,18 +202,18 @@ class KalmanVelocity:
         if not self._started:
             self.reset(z)
             return self.qd
-        x, T, nu, tmp = self.x, self.T, self._nu, self._tmp
-        # predict: x <- F x (q first: it uses the old qd)
-        np.multiply(x[1], T, out=tmp)
-        x[0] += tmp
-        if self.model == "ca":
-            np.multiply(x[2], 0.5 * T * T, out=tmp)
-            x[0] += tmp
-            np.multiply(x[2], T, out=tmp)
-            x[1] += tmp
+        q, nu, tmp = self.q, self._nu, self._tmp
+        # predict x <- F x, the same products and sums as row by row, in fewer NumPy calls:
+        # ca: (q, qd) += (qd, qdd) T in one call (q uses the old qd), then q += qdd T^2 / 2
+        np.multiply(self._x_hi, self.T, out=self._t_hi)
+        self._x_lo += self._t_hi
+        if self._ca:
+            np.multiply(self._qdd, self._half_T2, out=tmp)
+            q += tmp
         # update with the innovation z - q
-        np.subtract(z, x[0], out=nu)
-        x += self.K * nu
+        np.subtract(z, q, out=nu)
+        np.multiply(self.K, nu, out=self._Knu)
+        self.x += self._Knu
         return self.qd
 
     # ------------------------------------------------------------------ analysis
