@@ -110,3 +110,21 @@ def test_kalman_velocity_step_equals_the_row_by_row_update(model):
         assert qd is kv.qd and np.array_equal(qd, ref[1])
     kv.reset(np.zeros(6))  # reset in place keeps the step's views on the state
     assert np.array_equal(kv.step(np.ones(6)), _kalman_reference_step(kv, np.zeros_like(ref), np.ones(6))[1])
+
+
+def test_model_terms_spring_length_follows_the_axial_force_of_this_update():
+    """The flange axis is read from the data of the current update (a live view), not a stale pose."""
+    import pinocchio as pin
+
+    from compliant.control.terms import ModelTerms
+    from compliant.robots import rx160
+
+    r = rx160()
+    T = ModelTerms(r)
+    f = np.array([5.0, 20.0, -3.0, 0.0, 0.0, 0.0])
+    for q in (np.zeros(6), np.array([0.3, -0.5, 1.1, 0.4, -0.9, 0.2]), np.array([-1.0, 0.2, 0.4, 2.0, 1.3, -0.7])):
+        T.update(q, np.zeros(6), f)
+        d = r.model.createData()
+        pin.forwardKinematics(r.model, d, q)
+        z = d.oMi[r.n].rotation[:, 2]
+        assert r.tool_length == r.tool.length(float(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]))

@@ -70,6 +70,7 @@ class ModelTerms:
         self.sing_tol = float(sing_tol)
         self._lam2 = float(dls_damping) ** 2
         self.singular = False
+        self._R_flange = self.data.oMi[self.n].rotation  # a view: follows every computeAllTerms on self.data
         z6, zn = np.zeros(6), np.zeros(self.n)
         self.update(zn, zn, z6)
 
@@ -78,8 +79,9 @@ class ModelTerms:
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, qd)
         if self.spring_tool and f_e is not None:
-            R = data.oMi[self.n].rotation
-            f_ax = float(R[0, 2] * f_e[0] + R[1, 2] * f_e[1] + R[2, 2] * f_e[2])
+            z0, z1, z2 = self._R_flange[:, 2].tolist()  # flange z axis in W (a live view into data.oMi[n])
+            f0, f1, f2 = f_e[0], f_e[1], f_e[2]
+            f_ax = float(z0 * f0 + z1 * f1 + z2 * f2)
             L = self.robot.tool.length(f_ax)
             if L != self.robot.tool_length:
                 self.robot.set_tool_length(L)
