@@ -128,3 +128,53 @@ def test_model_terms_spring_length_follows_the_axial_force_of_this_update():
         pin.forwardKinematics(r.model, d, q)
         z = d.oMi[r.n].rotation[:, 2]
         assert r.tool_length == r.tool.length(float(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]))
+
+
+def test_log_euler_fast_path_equals_rot_to_euler():
+    from compliant.spatial import euler_to_rot, rot_to_euler
+    from compliant.tasks.runner import _euler_xyz
+
+    rng = np.random.default_rng(4)
+    angles = [rng.uniform(-np.pi, np.pi, 3) * np.array([1.0, 0.5, 1.0]) for _ in range(2000)]
+    angles += [np.array([0.3, s * (np.pi / 2 - d), -1.2]) for s in (1, -1) for d in (1e-3, 2e-4, 5e-5, 0.0)]  # near lock
+    for a in angles:
+        R = euler_to_rot(a)
+        assert np.array_equal(_euler_xyz(R), rot_to_euler(R))
+        assert np.array_equal(_euler_xyz(R[:3, :3].copy()), rot_to_euler(R))
+
+
+def test_append_values_writes_the_same_log_as_append(tmp_path):
+    from compliant.analysis.log import EXPERIMENT_COLUMNS, LogWriter, read_log
+    from compliant.tasks.runner import _LOG_ORDER
+
+    assert _LOG_ORDER == tuple(c.name for c in EXPERIMENT_COLUMNS)
+    rng = np.random.default_rng(6)
+    rows = []
+    for k in range(23):
+        row = {c.name: (rng.normal(size=c.width) if c.components else
+                        (int(rng.integers(-5, 5)) if c.dtype == "int8" else float(rng.normal()))) for c in EXPERIMENT_COLUMNS}
+        row["e_pos"] = np.float64(np.nan) if k % 4 == 0 else row["e_pos"]
+        rows.append(row)
+    with LogWriter(tmp_path / "a", flush_every=5) as a, LogWriter(tmp_path / "b", flush_every=5) as b:
+        assert b.names == _LOG_ORDER
+        for row in rows:
+            a.append(row)
+            b.append_values(tuple(row[n] for n in b.names))
+    la, lb = read_log(tmp_path / "a"), read_log(tmp_path / "b")
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == sorted(p.name for p in (tmp_path / "b").iterdir())
+    for n in la:
+        assert la[n].dtype == lb[n].dtype and np.array_equal(la[n], lb[n], equal_nan=True)
+    with pytest.raises(Exception, match="closed"):
+        b.append_values(tuple(rows[0][n] for n in b.names))
+
+
+def test_append_values_refuses_a_short_row_and_a_misfit_vector(tmp_path):
+    from compliant.analysis.log import LogWriter
+    from compliant.errors import ShapeError
+
+    w = LogWriter(tmp_path / "c", {"t": "float64", "q": 3}, flush_every=4)
+    with pytest.raises(ShapeError, match="needs 2 values"):
+        w.append_values((0.0,))
+    with pytest.raises(ValueError):
+        w.append_values((0.0, np.ones(4)))
+    w.close()

@@ -221,6 +221,9 @@ class LogWriter:
         self._bufs = {c.name: np.zeros((self.flush_every, c.width), dtype=c.dtype) for c in self.columns}
         self._vec = {c.name: (c.width if c.components else 0) for c in self.columns}
         self._slots = [(c.name, self._vec[c.name], self._bufs[c.name]) for c in self.columns]
+        # append_values: one row setter per group (scalars through a 1-D view of their (rows, 1) buffer)
+        self._setters = [(b if c.components else b[:, 0]).__setitem__ for c, b in
+                         ((c, self._bufs[c.name]) for c in self.columns)]
         self._n = 0
         self._part = 0
         self.rows_written = 0
@@ -249,6 +252,30 @@ class LogWriter:
         self._n = i + 1
         if self._n == self.flush_every:
             self.flush()
+
+    def append_values(self, values) -> None:
+        """Trusted fast path of `append`: one value per group, in `columns` order (`names`), no dict.
+
+        For a producer whose rows are fixed by construction (the runner's
+        control loop): the lengths and keys are not checked per call (NumPy's
+        assignment still rejects a vector that does not fit). Same buffers,
+        flushes and files as `append`.
+        """
+        if self.closed:
+            raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
+        if len(values) != len(self._setters):
+            raise ShapeError(f"log row needs {len(self._setters)} values (columns {list(self._vec)}), got {len(values)}")
+        i = self._n
+        for put, v in zip(self._setters, values):
+            put(i, v)
+        self._n = i + 1
+        if self._n == self.flush_every:
+            self.flush()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Group names in row order (the order `append_values` takes)."""
+        return tuple(c.name for c in self.columns)
 
     def _key_error(self, row):
         missing = [n for n in self._vec if n not in row]

@@ -32,6 +32,7 @@ from ..control.safety import TripReason
 from ..control.terms import JointTerms
 from ..robots import rx160, rx160l
 from ..spatial import rot_to_euler
+from ..spatial.euler import _NEAR_LOCK
 from . import identify as ident_mod
 from . import setup
 from .phases import Phase, TaskPhases
@@ -39,7 +40,29 @@ from .robot2 import joint_reference
 
 SAFE_TAIL_S = 0.5  # s of safe-state control logged after a trip before the run ends
 _NAN3 = np.full(3, np.nan)
+_ZERO6 = np.zeros(6)
+_NAN3.setflags(write=False)
+_ZERO6.setflags(write=False)
+# the row `Experiment._log` hands to LogWriter.append_values, group by group
+_LOG_ORDER = ("t", "phase", "q", "qd_hat", "tau", "p_ref", "p", "euler_ref", "euler", "f_e", "f_true",
+              "f_ref", "e_pos", "e_f", "q2", "plate_p", "plate_euler", "safety")
+if _LOG_ORDER != tuple(c.name for c in EXPERIMENT_COLUMNS):
+    raise ImportError(f"runner: the log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS")
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
+
+
+def _euler_xyz(R) -> np.ndarray:
+    """`spatial.rot_to_euler(R, "XYZ")` (eq. 2.7) without its rotation check, for the log's own poses.
+
+    The same expressions on the same floats; R comes from Pinocchio or
+    MuJoCo, orthonormal to round-off. Near gimbal lock the full function
+    (with its refinement) is used.
+    """
+    (r00, r01, r02), (_, _, r12), (_, _, r22) = R.tolist()
+    lock = math.hypot(r00, r01)  # |cos theta|
+    if lock < _NEAR_LOCK:
+        return rot_to_euler(R)
+    return np.array([math.atan2(-r12, r22), math.atan2(r02, lock), math.atan2(-r01, r00)])
 
 
 @dataclass
@@ -188,24 +211,22 @@ class Experiment:
 
     def _log(self, reading, t, phase, tr) -> None:
         T = self.terms
-        eul = rot_to_euler(T.R)
+        eul = _euler_xyz(T.R)
         if tr is None:
-            p_ref, eul_ref, f_ref, center = T.p, eul, np.zeros(6), None
+            p_ref, eul_ref, f_ref, center = T.p, eul, _ZERO6, None
         else:
-            p_ref, eul_ref, f_ref, center = tr.p, rot_to_euler(tr.R), tr.f_task, tr.center
+            p_ref, eul_ref, f_ref, center = tr.p, _euler_xyz(tr.R), tr.f_task, tr.center
         e_pos = math.nan
         if center is not None:
             e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
-        f_true[:3] = -self.cell.contact()[0]  # the tip exerts the opposite of the plate's force on the ball
+        np.negative(self.cell.contact()[0], out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         X_WP = self.cell.plate_pose()  # None where there is no ground truth (hardware): logged as NaN
-        plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3])) if X_WP is not None else (_NAN3, _NAN3)
-        self.log.append({
-            "t": t, "phase": int(phase), "q": reading.q1, "qd_hat": self.m1.qd, "tau": self.tau1,
-            "p_ref": p_ref, "p": T.p, "euler_ref": eul_ref, "euler": eul, "f_e": self.f_e, "f_true": f_true,
-            "f_ref": f_ref, "e_pos": e_pos, "e_f": self.f_e[1] - f_ref[1], "q2": reading.q2,
-            "plate_p": plate_p, "plate_euler": plate_eul, "safety": self.safety.code,
-        })
+        plate_p, plate_eul = (X_WP[:3, 3], _euler_xyz(X_WP[:3, :3])) if X_WP is not None else (_NAN3, _NAN3)
+        self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
+            t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, T.p, eul_ref, eul, self.f_e, f_true,
+            f_ref, e_pos, self.f_e[1] - f_ref[1], reading.q2, plate_p, plate_eul, self.safety.code,
+        ))
 
     # ------------------------------------------------------------------ phases 1-4
     def task(self, t: float, progress: Progress) -> float:
