@@ -178,3 +178,25 @@ def test_append_values_refuses_a_short_row_and_a_misfit_vector(tmp_path):
     with pytest.raises(ValueError):
         w.append_values((0.0, np.ones(4)))
     w.close()
+
+
+@pytest.mark.parametrize("switches", [dict(), dict(contact=False), dict(coriolis=False), dict(gravity=False),
+                                      dict(gravity=False, coriolis=False, friction=False, balancer=False)])
+def test_compensation_torque_is_the_sum_of_its_terms_and_a_new_array(switches):
+    from compliant.control.compensation import Compensation
+    from compliant.control.terms import ModelTerms
+    from compliant.robots import rx160
+
+    r = rx160()
+    T = ModelTerms(r, spring_tool=False)
+    q, qd = np.array([0.2, -0.4, 1.0, 0.3, 0.7, -0.2]), np.array([0.1, -0.05, 0.2, 0.0, -0.3, 0.4])
+    f = np.array([2.0, 30.0, -1.0, 0.2, -0.1, 0.05])
+    T.update(q, qd)
+    C = Compensation(r, **switches)
+    h_data = T.h.copy()
+    h = C.torque(T, f)
+    expect = (T.g if C.gravity else 0.0) + ((T.h - T.g) if C.coriolis else 0.0) + (T.J.T @ f if C.contact else 0.0)
+    expect = expect + (C.friction(qd) if C.friction is not None else 0.0) + (C.balancer(q) if C.balancer is not None else 0.0)
+    assert np.allclose(h, expect, rtol=1e-12, atol=1e-9)
+    h += 1.0  # the caller owns the result: Pinocchio's data is untouched
+    assert np.array_equal(T.h, h_data) and not np.shares_memory(h, T.h) and not np.shares_memory(h, T.g)

@@ -123,15 +123,17 @@ class Compensation:
     def torque(self, terms, f_e) -> np.ndarray:
         """h_hat (n,) [N m] at the state of `terms` (a `ModelTerms` updated this cycle)."""
         if self.gravity and self.coriolis:
-            h = terms.h.copy()
+            h, fresh = terms.h, False  # Pinocchio's data: never modified here
         elif self.gravity:
-            h = terms.g.copy()
+            h, fresh = terms.g, False
         elif self.coriolis:
-            h = terms.h - terms.g
+            h, fresh = terms.h - terms.g, True
         else:
-            h = np.zeros(self.n)
+            h, fresh = np.zeros(self.n), True
         if self.contact:
-            h += terms.J.T @ f_e
+            h = h + terms.J.T @ f_e  # a new array: the same sum as a copy with += after it
+        elif not fresh:
+            h = h.copy()
         if self._friction is not None:
             h += self._friction(terms.qd)
         if self._bal_joint is not None:
