@@ -30,6 +30,7 @@ from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
 from ..control.safety import TripReason
 from ..control.terms import JointTerms
+from ..errors import ConfigError
 from ..robots import rx160, rx160l
 from ..spatial import rot_to_euler
 from ..spatial.euler import _NEAR_LOCK
@@ -47,7 +48,8 @@ _ZERO6.setflags(write=False)
 _LOG_ORDER = ("t", "phase", "q", "qd_hat", "tau", "p_ref", "p", "euler_ref", "euler", "f_e", "f_true",
               "f_ref", "e_pos", "e_f", "q2", "plate_p", "plate_euler", "safety")
 if _LOG_ORDER != tuple(c.name for c in EXPERIMENT_COLUMNS):
-    raise ImportError(f"runner: the log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS")
+    raise ConfigError(f"internal: the runner's log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS "
+                      f"{tuple(c.name for c in EXPERIMENT_COLUMNS)}")
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
 
 
