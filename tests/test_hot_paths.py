@@ -130,17 +130,16 @@ def test_model_terms_spring_length_follows_the_axial_force_of_this_update():
         assert r.tool_length == r.tool.length(float(z[0] * f[0] + z[1] * f[1] + z[2] * f[2]))
 
 
-def test_log_euler_fast_path_equals_rot_to_euler():
+def test_unchecked_euler_equals_checked_euler():
     from compliant.spatial import euler_to_rot, rot_to_euler
-    from compliant.tasks.runner import _euler_xyz
 
     rng = np.random.default_rng(4)
     angles = [rng.uniform(-np.pi, np.pi, 3) * np.array([1.0, 0.5, 1.0]) for _ in range(2000)]
     angles += [np.array([0.3, s * (np.pi / 2 - d), -1.2]) for s in (1, -1) for d in (1e-3, 2e-4, 5e-5, 0.0)]  # near lock
     for a in angles:
         R = euler_to_rot(a)
-        assert np.array_equal(_euler_xyz(R), rot_to_euler(R))
-        assert np.array_equal(_euler_xyz(R[:3, :3].copy()), rot_to_euler(R))
+        assert np.array_equal(rot_to_euler(R, "XYZ", check=False), rot_to_euler(R))
+        assert np.array_equal(rot_to_euler(R[:3, :3].copy(), "XYZ", check=False), rot_to_euler(R))
 
 
 def test_append_values_writes_the_same_log_as_append(tmp_path):

@@ -106,8 +106,11 @@ def euler_to_rot(angles, seq: str = "XYZ") -> np.ndarray:
     )
 
 
-def rot_to_euler(R, seq: str = "XYZ") -> np.ndarray:
+def rot_to_euler(R, seq: str = "XYZ", check: bool = True) -> np.ndarray:
     """Intrinsic Euler angles (a, b, c) [rad] of rotation `R` for set `seq`, (3,).
+
+    check=False skips the orthonormality check, for rotations that come
+    straight from Pinocchio or MuJoCo in a hot loop (a NaN then gives NaN).
 
     Closed form; for XYZ it is eq. 2.7 literally:
     ``phi = atan2(-r23, r33)``, ``theta = atan2(r13, sqrt(r11^2 + r12^2))``,
@@ -115,7 +118,7 @@ def rot_to_euler(R, seq: str = "XYZ") -> np.ndarray:
     the third carries the whole rotation about the locked axis.
     """
     q = _seq(seq)
-    R = check_rot(R)
+    R = check_rot(R) if check else np.asarray(R, dtype=float)
     r = R.tolist()
     i, j, k, m, s = q.i, q.j, q.k, q.m, q.s
     if not q.symmetric:

@@ -33,7 +33,6 @@ from ..control.terms import JointTerms
 from ..errors import ConfigError
 from ..robots import rx160, rx160l
 from ..spatial import rot_to_euler
-from ..spatial.euler import _NEAR_LOCK
 from . import identify as ident_mod
 from . import setup
 from .phases import Phase, TaskPhases
@@ -51,20 +50,6 @@ if _LOG_ORDER != tuple(c.name for c in EXPERIMENT_COLUMNS):
     raise ConfigError(f"internal: the runner's log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS "
                       f"{tuple(c.name for c in EXPERIMENT_COLUMNS)}")
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
-
-
-def _euler_xyz(R) -> np.ndarray:
-    """`spatial.rot_to_euler(R, "XYZ")` (eq. 2.7) without its rotation check, for the log's own poses.
-
-    The same expressions on the same floats; R comes from Pinocchio or
-    MuJoCo, orthonormal to round-off. Near gimbal lock the full function
-    (with its refinement) is used.
-    """
-    (r00, r01, r02), (_, _, r12), (_, _, r22) = R.tolist()
-    lock = math.hypot(r00, r01)  # |cos theta|
-    if lock < _NEAR_LOCK:
-        return rot_to_euler(R)
-    return np.array([math.atan2(-r12, r22), math.atan2(r02, lock), math.atan2(-r01, r00)])
 
 
 @dataclass
@@ -213,18 +198,18 @@ class Experiment:
 
     def _log(self, reading, t, phase, tr) -> None:
         T = self.terms
-        eul = _euler_xyz(T.R)
+        eul = rot_to_euler(T.R, "XYZ", check=False)
         if tr is None:
             p_ref, eul_ref, f_ref, center = T.p, eul, _ZERO6, None
         else:
-            p_ref, eul_ref, f_ref, center = tr.p, _euler_xyz(tr.R), tr.f_task, tr.center
+            p_ref, eul_ref, f_ref, center = tr.p, rot_to_euler(tr.R, "XYZ", check=False), tr.f_task, tr.center
         e_pos = math.nan
         if center is not None:
             e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
         np.negative(self.cell.contact()[0], out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         X_WP = self.cell.plate_pose()  # None where there is no ground truth (hardware): logged as NaN
-        plate_p, plate_eul = (X_WP[:3, 3], _euler_xyz(X_WP[:3, :3])) if X_WP is not None else (_NAN3, _NAN3)
+        plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3], "XYZ", check=False)) if X_WP is not None else (_NAN3, _NAN3)
         self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
             t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, T.p, eul_ref, eul, self.f_e, f_true,
             f_ref, e_pos, self.f_e[1] - f_ref[1], reading.q2, plate_p, plate_eul, self.safety.code,
