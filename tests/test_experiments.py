@@ -124,3 +124,15 @@ def test_tuning_report_in_metrics_and_z2_at_the_sampled_stability_limit(runs):
     assert tz["task2-z2"]["wn_rad_s"] == pytest.approx(37.8, abs=0.05) and not tz["task2-z2"]["stable"]
     assert tz["task2-z3"]["wn_rad_s"] == pytest.approx(24.5, abs=0.05)
     assert "y" not in runs["task1-hybrid"].metrics["tuning"]  # force-controlled axis: no position loop
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("name", MAIN)
+def test_acceptance_holds_for_other_plant_perturbations(tmp_path, name, seed):
+    """The seed draws the plant's mass, centre-of-mass and friction perturbation and the sensor noise:
+    the schemes must hold the bounds for plants other than seed 0's (a model that over-estimates the
+    plant's friction once made the lightly damped rotation axes limit-cycle at ~10 Hz)."""
+    m = run_experiment(load_config(name, seed=seed), tmp_path / "r", progress=False).metrics
+    assert m["completed"] and not [e for e in m["safety_events"] if e["trip"]]
+    assert m["position_error_mm"]["mean"] <= 2.0 and m["force_error_n"]["mean"] <= 3.0
+    assert m["orientation_error_deg"]["psi"]["max"] < 1.0

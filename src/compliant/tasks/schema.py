@@ -82,6 +82,7 @@ SCHEMA = Schema(
         F("compensation.gravity", "bool", True, "h_hat includes g(q)"),
         F("compensation.coriolis", "bool", True, "h_hat includes C(q, qd) qd"),
         F("compensation.friction", "bool", True, "h_hat includes the (smooth) friction model"),
+        F("compensation.friction_fraction", "float", 0.7, "fraction of the friction model h_hat compensates: a model that over-estimates the plant's friction turns viscous compensation into negative damping (the lightly damped rotation axes of Tables 4.1/4.2 then limit-cycle near 10 Hz); with +-20 % friction uncertainty 0.7 keeps the net damping positive [our choice]", "", 0.0, 1.0),
         F("compensation.balancer", "bool", True, "h_hat includes the joint-2 balancer model"),
         F("compensation.contact", "bool", True, "h_hat includes J^T f_e (eq. 2.49)"),
         # ---------------------------------------------------------------- F/T sensor (Appendix B) and identification (Appendix D)

@@ -8,7 +8,7 @@ objects: the controllers never see the plant's parameters.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -21,6 +21,7 @@ from ..control.parallel import ParallelControl
 from ..control.safety import SafetyLimits, SafetySupervisor
 from ..control.switching import BumplessSwitch
 from ..dynamics import perturbed
+from ..dynamics.friction import FrictionModel
 from ..robots import rx160, rx160l
 from ..sensors.filters import DifferenceVelocity, KalmanVelocity, KalmanWrench, LowPass
 from ..sim.cell import Cell
@@ -69,13 +70,23 @@ def plant_robots(cfg: dict, seed: int):
     return perturbed(rx160, seed=seed, **kw), perturbed(rx160l, seed=seed + 1, **kw)
 
 
-def compensation(cfg: dict, robot) -> Compensation:
+def friction_compensation(cfg: dict, robot):
+    """The friction term of h_hat: the robot's model scaled by `compensation.friction_fraction`, or False (off)."""
+    if not cfg["compensation.friction"] or robot.friction is None:
+        return False
+    k = cfg["compensation.friction_fraction"]
+    p = robot.friction.params
+    scaled = replace(p, coulomb=k * p.coulomb, static=k * p.static, viscous=k * p.viscous)
+    return FrictionModel(scaled, smooth=True)
+
+
+def compensation(cfg: dict, robot, contact: bool | None = None) -> Compensation:
     return Compensation(
         robot,
         gravity=cfg["compensation.gravity"],
         coriolis=cfg["compensation.coriolis"],
-        contact=cfg["compensation.contact"],
-        friction=None if cfg["compensation.friction"] else False,
+        contact=cfg["compensation.contact"] if contact is None else contact,
+        friction=friction_compensation(cfg, robot),
         balancer=None if cfg["compensation.balancer"] else False,
     )
 
@@ -121,8 +132,7 @@ def robot1_control(cfg: dict, robot) -> Robot1Control:
         approach = ParallelControl(robot, parallel_gains(cfg, force=False), **kw)
         contact = ParallelControl(robot, parallel_gains(cfg), **kw)
         S = np.ones(6)
-    joint_comp = Compensation(robot, contact=False, friction=None if cfg["compensation.friction"] else False,
-                              balancer=None if cfg["compensation.balancer"] else False)
+    joint_comp = compensation(cfg, robot, contact=False)
     joint = JointComputedTorque(robot, {"kp": list(cfg["gains.joint.kp"]), "kd": list(cfg["gains.joint.kd"])},
                                 compensation=joint_comp, period_s=cfg["control.period_s"])
     switch = BumplessSwitch(approach, cfg["safety.max_torque_step_nm"], n=robot.n)
@@ -138,7 +148,7 @@ def with_payload(robot, body) -> None:
 def robot2_control(cfg: dict, robot2, payload) -> JointComputedTorque:
     """Robot 2's joint computed-torque controller; its model carries the held plate (the payload it knows)."""
     with_payload(robot2, payload)
-    comp = Compensation(robot2, contact=False)
+    comp = compensation(cfg, robot2, contact=False)
     return JointComputedTorque(robot2, {"kp": list(cfg["robot2.kp"]), "kd": list(cfg["robot2.kd"])}, compensation=comp,
                                period_s=cfg["control.period_s"])
 
