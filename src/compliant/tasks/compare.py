@@ -22,7 +22,7 @@ EXPLANATIONS = {
         "that favour tracking: the controller's model differs from the plant only by the stated perturbation "
         "(link masses, centres of mass, friction), there are no drive dynamics, no gear backlash or elasticity, "
         "no resolver noise beyond quantization and no cable forces, and the Stribeck friction is the model's "
-        "own shape. Position errors therefore come mostly from friction the smooth compensation misses and "
+        "own shape. Position errors therefore come mostly from the friction h_hat leaves uncompensated and "
         "from the force loop's disturbance on the motion axes. The force error is driven by the plate's "
         "slope along the circle (tip velocity along y): the integral action of both schemes follows it, and "
         "parallel control's extra impedance spring and damping along y make its force loop better damped "
@@ -47,11 +47,10 @@ EXPLANATIONS = {
     ),
     "task1-hybrid": (
         "Table 4.1's force axis is very lightly damped: K_fD = 6.2 N s/m acts against the tool spring's few kN/m "
-        "amplified by 1 + K_fP = 15, so what damps the force loop is mostly joint friction. The smooth friction "
-        "compensation removes much of it where the joints move fastest, and a force oscillation builds up there "
-        "(mid-circle); at the circle's slow start and end, stiction the compensation does not cancel makes the "
-        "force hold in steps (stick-slip). The real arm's drive dynamics, gear compliance and unmodelled "
-        "damping are absent from the simulated plant, the likely reason for larger force peaks than the thesis's."
+        "amplified by 1 + K_fP = 15, so what damps the force loop is mostly joint friction, of which h_hat "
+        "compensates 70 % (compensation.friction_fraction). The force therefore swings in slow stick-slip cycles "
+        "of a few newtons as the joints reverse along the circle, and holds in steps where the circle is slow. "
+        "The real arm adds drive dynamics, gear compliance and unmodelled damping that the simulated plant lacks."
     ),
     "task1-parallel": (
         "Parallel Z1 adds the impedance's B and K along y to smaller force gains (K_fP = 9, K_fD = 4): its force "
