@@ -28,7 +28,6 @@ import pinocchio as pin
 from ..analysis.log import EXPERIMENT_COLUMNS, LOG_DIRNAME, LogWriter, read_log
 from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
-from ..control.safety import TripReason
 from ..control.terms import JointTerms
 from ..errors import ConfigError
 from ..robots import rx160, rx160l
@@ -108,12 +107,10 @@ class Experiment:
         self.comp = None  # FTCompensator after identification
         self.ident = None
         self.q2_traj = None
-        self.t_robot2 = None
         self.out_dir = out_dir
         self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"])
         self.f_e = np.zeros(6)
         self.tau1 = np.zeros(6)
-        self.done = False
         self.completed = False
         self.t_trip = None
 
@@ -344,4 +341,4 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     return RunResult(metrics, out_dir)
 
 
-__all__ = ["run_experiment", "RunResult", "Experiment", "TripReason"]
+__all__ = ["run_experiment", "RunResult", "Experiment"]
