@@ -136,3 +136,16 @@ def test_acceptance_holds_for_other_plant_perturbations(tmp_path, name, seed):
     assert m["completed"] and not [e for e in m["safety_events"] if e["trip"]]
     assert m["position_error_mm"]["mean"] <= 2.0 and m["force_error_n"]["mean"] <= 3.0
     assert m["orientation_error_deg"]["psi"]["max"] < 1.0
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_no_torque_step_at_the_phase_hand_overs(runs, name):
+    """Joint control -> the approach (references re-seeded from the measured pose) and the contact switch
+    (BumplessSwitch) change the torque by less than safety.max_torque_step_nm in one cycle."""
+    log = read_log(runs[name].out_dir / LOG_DIRNAME)
+    ph, tau = log["phase"], log["tau"]
+    bound = load_config(name)["safety.max_torque_step_nm"]
+    for a, b in ((0, 1), (1, 2)):
+        i = int(np.argmax((ph[:-1] == a) & (ph[1:] == b)))
+        assert ph[i] == a and ph[i + 1] == b
+        assert np.abs(tau[i + 1] - tau[i]).max() <= bound, (a, b, tau[i + 1] - tau[i])

@@ -152,11 +152,11 @@ class Experiment:
         """Move to the three orientations, average the readings, identify; return the time reached."""
         cfg = self.cfg
         q_home = np.array(self.cell.home_q1)
-        steps, targets = ident_mod.plan(self.r1, q_home, cfg["identification.move_s"], cfg["identification.average_s"])
+        steps, _ = ident_mod.plan(self.r1, q_home, cfg["identification.move_s"], cfg["identification.average_s"])
         readings, R_WS = {}, {}
         for name, traj, avg in steps:
             t0 = t
-            acc, count = np.zeros(6), 0
+            acc, q_acc, count = np.zeros(6), np.zeros(6), 0
             end = traj.duration + (ident_mod.SETTLE_S + avg if name else 0.0)
             while t - t0 < end - 1e-9:
                 reading = self.cell.read()
@@ -166,13 +166,16 @@ class Experiment:
                 tau = self.safety.step(self.m1, self.ctl1.joint, self.refj1)
                 if name and t - t0 >= traj.duration + ident_mod.SETTLE_S:
                     acc += reading.wrench
+                    q_acc += reading.q1
                     count += 1
                 t = self._advance(reading, t, tau, Phase.BIAS)
                 if self.safety.tripped:
                     return t
             if name:
-                readings[name] = acc / max(count, 1)
-                R_WS[name] = self.r1.fkine(targets[name], "sensor")[:3, :3]
+                # the orientation the sensor actually had (joint friction stops the wrist short of the
+                # target by a fraction of a degree), so identify()'s orientation check means something
+                readings[name] = acc / count
+                R_WS[name] = self.r1.fkine(q_acc / count, "sensor")[:3, :3]
         self.ident = ident_mod.identify(readings, R_WS, cfg["identification.method"])
         self.comp = ident_mod.compensator(self.r1, self.ident)
         return t
@@ -217,7 +220,9 @@ class Experiment:
         cfg = self.cfg
         ph = self.phases
         X_home = self.r1.fkine(self.cell.read().q1, "tip")
-        ph.begin_approach(t, X_home[:3, 3], self.cell.config.geometry.X_WE1_home()[:3, :3])
+        # re-seeded from the measured pose (after identification the wrist may sit a fraction of a degree
+        # off the designed home): no torque step at the hand-over from joint to task control
+        ph.begin_approach(t, X_home[:3, 3], X_home[:3, :3])
         self.ctl1.approach.reset()
         t_end = t + cfg["task.max_time_s"]
         S_contact = self.ctl1.selection_contact
