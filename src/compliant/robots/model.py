@@ -61,6 +61,12 @@ def _frames_for(model: pin.Model, n: int, tool: Tool | None, sensor_mount_rad: f
     return ids
 
 
+def _append_tool(model: pin.Model, joint: int, tool: Tool | None) -> None:
+    """Carry the tool's inertia on the last joint (the flange frame is that joint's frame)."""
+    if tool is not None and tool.mass > 0:
+        model.appendBodyToJoint(joint, pin.Inertia(tool.mass, tool.com_F, tool.inertia_com), pin.SE3.Identity())
+
+
 class Robot:
     """One serial arm: Pinocchio model, DH table (if any), limits, tool and base.
 
@@ -144,8 +150,7 @@ class Robot:
             )
             model.appendBodyToJoint(jid, link.to_pin(), pin.SE3.Identity())
             parent = jid
-        if tool is not None and tool.mass > 0:
-            model.appendBodyToJoint(n, pin.Inertia(tool.mass, tool.com_F, tool.inertia_com), pin.SE3.Identity())
+        _append_tool(model, n, tool)
         return cls(name, model, limits, X_WB, tool, sensor_mount_rad, dh, links, armature)
 
     @classmethod
@@ -184,9 +189,14 @@ class Robot:
                 np.array(model.effortLimit, float),
                 np.full(n, 1e-5),
             )
-        if tool is not None and tool.mass > 0:
-            model.appendBodyToJoint(model.njoints - 1, pin.Inertia(tool.mass, tool.com_F, tool.inertia_com), pin.SE3.Identity())
+        _append_tool(model, model.njoints - 1, tool)
         return cls(name or model.name, model, limits, np.eye(4) if X_WB is None else X_WB, tool, sensor_mount_rad, None, None, armature)
+
+    def add_payload(self, mass: float, com_F, inertia_com) -> None:
+        """Add a payload rigidly held by the last link (mass [kg], COM [m] and inertia about it in the flange frame)."""
+        self.model.appendBodyToJoint(self.n, pin.Inertia(float(mass), vec(com_F, 3, "com_F"), np.asarray(inertia_com, float)),
+                                     pin.SE3.Identity())
+        self.data = self.model.createData()
 
     # ------------------------------------------------------------------ checks
     def check_q(self, q, name: str = "q") -> np.ndarray:

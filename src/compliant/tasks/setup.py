@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pinocchio as pin
 
 from ..control.base import Measurement, Reference
 from ..control.compensation import Compensation
@@ -141,8 +140,7 @@ def robot1_control(cfg: dict, robot) -> Robot1Control:
 
 def with_payload(robot, body) -> None:
     """Add a payload (a `sim.inertia.Body` in the flange frame) to the controller's model of `robot`."""
-    robot.model.appendBodyToJoint(robot.n, pin.Inertia(float(body.mass), np.asarray(body.com, float), np.asarray(body.I, float)), pin.SE3.Identity())
-    robot.data = robot.model.createData()
+    robot.add_payload(body.mass, body.com, body.I)
 
 
 def robot2_control(cfg: dict, robot2, payload) -> JointComputedTorque:
