@@ -273,21 +273,28 @@ def test_device_faults_reach_the_sample():
 
 
 def test_dropout_times_out_then_recovers_with_a_counted_gap():
-    faults = parse_faults(["ft-dropout@30ms:60ms"])
+    # The window is long (250 ms against a 10 ms read timeout) and the loop
+    # reads until it has seen the gap and the recovery, so a test thread
+    # descheduled on a loaded CI machine cannot miss the window.
+    faults = parse_faults(["ft-dropout@50ms:300ms"])
     with FakeNetFT(lambda t: W0, rate_hz=1000, faults=faults, max_duration_s=10) as dev:
         with NetFTDriver(*dev.address, timeout_s=0.01) as ft:
             ft.start()
             samples = []
-            end = time.monotonic() + 0.25
+            end = time.monotonic() + 3.0
             while time.monotonic() < end:
                 samples.append(ft.read())
+                oks = [s.ok for s in samples]
+                if False in oks and any(oks[oks.index(False) :]):
+                    break
                 time.sleep(0.004)
             oks = [s.ok for s in samples]
+            assert False in oks, "no read timed out inside the dropout window"
             first_bad = oks.index(False)
             assert any(oks[first_bad:])  # recovered after the window
             assert all("timeout" in s.reason for s in samples if not s.ok)
             # every record sent into the void shows up as a sequence gap
-            assert dev.stats()["lost"] >= 10 and ft.stats()["lost"] == dev.stats()["lost"]
+            assert dev.stats()["lost"] >= 100 and ft.stats()["lost"] == dev.stats()["lost"]
             assert ft.stats()["timeouts"] >= 1
 
 
