@@ -121,15 +121,17 @@ class PlantForces:
         self._fric_on = friction is not None and friction.active
         self._fric_tab = self._fric_on and friction.tabulated
         self._u = np.empty(friction.K.shape[0]) if friction is not None else None
+        # what apply reads, bound once (four calls per control period): matrices, table, spring dof
+        if self._fric_tab:
+            self._Ku, self._KTdF, self._U, self._G = friction._Ku, friction._KTdF, friction._U, friction._G
+        self._sq, self._sv, self._sf = spring.q, spring.v, spring._f
 
     def apply(self, qpos, qvel, qfrc_applied) -> None:
         """Overwrite qfrc_applied with the friction correction (if on), then set the spring's dof to -F(x)."""
         if self._fric_tab:
-            f, u = self.friction, self._u
-            np.matmul(f._Ku, qvel, out=u)
-            np.matmul(f._KTdF, _interp(u, f._U, f._G), out=qfrc_applied)
+            u = self._u
+            np.matmul(self._Ku, qvel, out=u)
+            np.matmul(self._KTdF, _interp(u, self._U, self._G), out=qfrc_applied)
         elif self._fric_on:
             qfrc_applied[:] = self.friction.torque(qvel)
-        s = self.spring
-        qfrc_applied[s.v] = -s._f(qpos.item(s.q))  # a Python float: cheaper scalar arithmetic, same value
-
+        qfrc_applied[self._sv] = -self._sf(qpos.item(self._sq))  # a Python float: cheaper scalar arithmetic, same value

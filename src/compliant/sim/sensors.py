@@ -84,10 +84,14 @@ class Encoders:
         self._inv = 1.0 / self.resolution
 
     def read(self, q) -> np.ndarray:
+        """Quantized positions [rad], a new array (q may be a view into the simulator's state)."""
         q = np.asarray(q, dtype=float)
         if not self.quantize:
             return q.copy()
-        return np.rint(q * self._inv) * self.resolution
+        out = np.multiply(q, self._inv)  # the one new array; rint and the scaling run in place on it
+        np.rint(out, out=out)
+        out *= self.resolution
+        return out
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,7 @@ class FTSensor:
         self._noisy = config.noise_counts > 0
         self._inv_res = 1.0 / FT_RESOLUTION
         self._range = FT_RANGE.tolist()
-        self._w, self._c = np.empty(6), np.empty(6)  # measure's working buffers
+        self._w, self._c, self._n6 = np.empty(6), np.empty(6), np.empty(6)  # measure's working buffers
         self._buf: list[FTSample] = []
         self._n = config.latency_samples + 1
         self._k = 0
@@ -125,7 +129,8 @@ class FTSensor:
             raise ShapeError(f"F_S_S must have shape (6,), got {w.shape}")
         w = np.add(w, self.bias, out=self._w)  # working buffer; the returned arrays are new each call
         if self._noisy:
-            n = self.rng.standard_normal(6)  # the one draw per sample (its order fixes the noise of a seed)
+            n = self._n6
+            self.rng.standard_normal(out=n)  # the one draw of 6 per sample (its order fixes the noise of a seed)
             n *= self.noise_std
             w += n
         a, b, c, d, e, f = w.tolist()
