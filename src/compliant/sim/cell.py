@@ -129,6 +129,7 @@ class Cell:
         self.enc2 = Encoders(self.robot2.limits.encoder_res, config.encoder) if self.robot2 is not None else None
         self._tau_max1 = np.array(self.robot1.limits.tau_max)
         self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
+        self._views()
         self._hold: JointHold | None = None
         self._holds: dict = {}
         self._tau2_written = False
@@ -166,6 +167,34 @@ class Cell:
         self._g_plate = m.geom("plate").id if self.config.plate != "none" else None
         self._tool_L0 = self.robot1.tool.length(0.0)
         self._f6 = np.zeros(6)
+
+    def _views(self) -> None:
+        """Hot-path views into MjData (its arrays are allocated once, so views stay valid across steps and resets).
+
+        Index arrays that are one ascending run become slices: a slice reads a view and
+        writes in place, where a fancy index copies (same values either way).
+        """
+        d = self.data
+
+        def run(ix):
+            if ix is None:
+                return None
+            ix = [int(i) for i in ix]
+            return slice(ix[0], ix[-1] + 1) if ix == list(range(ix[0], ix[-1] + 1)) else np.array(ix)
+
+        self._qpos, self._qvel, self._qfrc = d.qpos, d.qvel, d.qfrc_applied
+        self._ctrl, self._sensordata = d.ctrl, d.sensordata
+        self._site_xpos, self._site_xmat = d.site_xpos, d.site_xmat
+        self._s_q1, self._s_q2 = run(self._q1), run(self._q2)
+        self._s_a1, self._s_a2 = run(self._a1), run(self._a2)
+        self._s_ft = slice(self._s_force, self._s_force + 6)
+        self._tau_max1_l = self._tau_max1.tolist()
+        self._tau_max2_l = self._tau_max2.tolist() if self._tau_max2 is not None else None
+        self._ball_plate = (self._g_ball, self._g_plate)
+        # sensors are read only at the control instant (the mj_forward after the substeps); skipping
+        # them inside the substeps changes no state the dynamics use (MuJoCo's sensor stage only
+        # writes sensordata and the post-constraint body accelerations/forces sensors need)
+        self._nosensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
     # ------------------------------------------------------------------ reset
     def reset(self, q1=None, q2=None, seed: int | None = None) -> Reading:
@@ -224,20 +253,29 @@ class Cell:
         """
         if tau1 is not None:
             tau1 = vec(tau1, 6, "tau1")
-            self.data.ctrl[self._a1] = self._clip(tau1, self._tau_max1, "tau1_saturated")
+            self._ctrl[self._s_a1] = self._clip(tau1, self._tau_max1, self._tau_max1_l, "tau1_saturated")
         if tau2 is not None:
             if self.robot2 is None:
                 raise ConfigError("write(tau2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")
             tau2 = vec(tau2, 6, "tau2")
-            self.data.ctrl[self._a2] = self._clip(tau2, self._tau_max2, "tau2_saturated")
+            self._ctrl[self._s_a2] = self._clip(tau2, self._tau_max2, self._tau_max2_l, "tau2_saturated")
             self._tau2_written = True
 
-    def _clip(self, tau, tau_max, key):
+    def _clip(self, tau, tau_max, tau_max_l, key):
+        """min(max(tau, -tau_max), tau_max), counting the clipped joints; tau itself when nothing clips.
+
+        The check runs on Python floats (6 comparisons are cheaper than three NumPy calls);
+        |tau| > tau_max is exactly where the clip changes a (finite, `vec`-checked) value.
+        """
         if not self.config.torque_limits:
             return tau
+        for v, lim in zip(tau.tolist(), tau_max_l):
+            if v > lim or v < -lim:
+                break
+        else:
+            return tau
         c = np.minimum(np.maximum(tau, -tau_max), tau_max)
-        if (c != tau).any():
-            self.counters[key] += c != tau
+        self.counters[key] += c != tau
         return c
 
     def hold_robot2(self, q_ref=None, on: bool = True) -> None:
@@ -277,14 +315,20 @@ class Cell:
         m, d = self.model, self.data
         if self._hold is not None and not self._tau2_written:
             tau2 = self._hold(self._reading.q2)
-            d.ctrl[self._a2] = self._clip(tau2, self._tau_max2, "tau2_saturated")
+            self._ctrl[self._s_a2] = self._clip(tau2, self._tau_max2, self._tau_max2_l, "tau2_saturated")
         apply, step = self._forces.apply, mujoco.mj_step
-        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied  # views into MjData, valid across steps
+        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc  # views into MjData, valid across steps
         contacts = 0
-        for _ in range(self.n_substeps):
-            apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
-            step(m, d)
-            contacts += d.ncon > 0
+        opt = m.opt
+        flags = opt.disableflags
+        opt.disableflags = flags | self._nosensor  # no sensor stage inside the substeps (see _views)
+        try:
+            for _ in range(self.n_substeps):
+                apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
+                step(m, d)
+                contacts += d.ncon > 0
+        finally:
+            opt.disableflags = flags
         mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
         cnt = self.counters
         cnt["physics_steps"] += self.n_substeps
@@ -292,20 +336,20 @@ class Cell:
         cnt["contact_steps"] += contacts
         self._tau2_written = False
         self._seq += 1
-        self._reading = self._sample()
-        if self._reading.status:
+        self._reading = r = self._sample()
+        if r.status:
             cnt["ft_saturated"] += 1
-        return self._reading
+        return r
 
     def _sample(self) -> Reading:
-        d = self.data
-        q1 = self.enc1.read(d.qpos[self._q1])
-        q2 = self.enc2.read(d.qpos[self._q2]) if self.enc2 is not None else None
-        s = self.ft.sample(self._F_S_S())
+        qpos = self._qpos
+        q1 = self.enc1.read(qpos[self._s_q1])  # read() returns a new array (never the view)
+        q2 = self.enc2.read(qpos[self._s_q2]) if self.enc2 is not None else None
+        s = self.ft.sample(-self._sensordata[self._s_ft])  # = _F_S_S()
         q1.setflags(write=False)
         if q2 is not None:
             q2.setflags(write=False)
-        return Reading(float(d.time), q1, q2, s.wrench, s.raw, s.status, self._seq)
+        return Reading(self.data.time, q1, q2, s.wrench, s.raw, s.status, self._seq)
 
     def _F_S_S(self) -> np.ndarray:
         """The wrench the tool exerts on the transducer, in S (ATI convention).
@@ -322,26 +366,32 @@ class Cell:
         """Ground truth: force of the plate on the ball (3,) in W [N], contact point (or None), touching."""
         m, d = self.model, self.data
         f_W, p_W, touching = np.zeros(3), None, False
+        n = d.ncon
+        if n == 0:
+            return f_W, p_W, touching
         f6 = self._f6
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom[0]), int(c.geom[1])
-            if {g1, g2} != {self._g_ball, self._g_plate}:
+        gb, gp = self._ball_plate
+        geom = d.contact.geom  # (ncon, 2) for every contact at once: one struct access instead of one per contact
+        for i in range(n):
+            g1, g2 = int(geom[i, 0]), int(geom[i, 1])
+            if not ((g1 == gb and g2 == gp) or (g1 == gp and g2 == gb)):
                 continue
+            c = d.contact[i]
             mujoco.mj_contactForce(m, d, i, f6)
             f = c.frame.reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
-            f_W += f if g2 == self._g_ball else -f
+            f_W += f if g2 == gb else -f
             p_W, touching = np.array(c.pos), True
         return f_W, p_W, touching
 
     def plate_pose(self) -> np.ndarray | None:
         """Ground truth: (4, 4) plate frame (front-face centre) in W, or None without a plate."""
-        if self._site_plate is None:
+        i = self._site_plate
+        if i is None:
             return None
-        d = self.data
-        X_WP = np.eye(4)
-        X_WP[:3, :3] = d.site_xmat[self._site_plate].reshape(3, 3)
-        X_WP[:3, 3] = d.site_xpos[self._site_plate]
+        X_WP = np.empty((4, 4))
+        X_WP[:3, :3] = self._site_xmat[i].reshape(3, 3)
+        X_WP[:3, 3] = self._site_xpos[i]
+        X_WP[3] = (0.0, 0.0, 0.0, 1.0)
         return X_WP
 
     def truth(self) -> Truth:
