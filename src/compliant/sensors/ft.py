@@ -176,7 +176,23 @@ class FTCompensator:
         reading passes through to the safety supervisor (which trips on it)
         instead of raising in the middle of a cycle.
         """
-        return _tip_from(reading_S - self.bias - self.tool_model.wrench_S(R_WS), R_WS, p_SE_W)
+        # The same operations, in the same order, as
+        #     _tip_from(reading_S - self.bias - self.tool_model.wrench_S(R_WS), R_WS, p_SE_W)
+        # with the elementwise 3-vector arithmetic (weight, cross products, signs) on Python floats,
+        # which round exactly as NumPy's float64 does; the two rotations stay NumPy products (BLAS,
+        # whose summation order a hand-written dot product would not reproduce bit for bit).
+        tm = self.tool_model
+        k = -tm.mass * tm.g
+        r0, r1, r2 = R_WS[2].tolist()
+        F0, F1, F2 = k * r0, k * r1, k * r2  # R^T (0, 0, -m g)
+        c0, c1, c2 = tm.com_S.tolist()
+        f_S = reading_S - self.bias
+        f_S -= (F0, F1, F2, c1 * F2 - c2 * F1, c2 * F0 - c0 * F2, c0 * F1 - c1 * F0)  # - (F, c x F)
+        f0, f1, f2 = (R_WS @ f_S[:3]).tolist()
+        n0, n1, n2 = (R_WS @ f_S[3:]).tolist()
+        p0, p1, p2 = p_SE_W.tolist()
+        return np.array((-f0, -f1, -f2, -(n0 - (p1 * f2 - p2 * f1)), -(n1 - (p2 * f0 - p0 * f2)),
+                         -(n2 - (p0 * f1 - p1 * f0))))  # n_E = n_S + (p_S - p_E) x f; f_e = -(f, n_E)
 
     def f_e(self, q, reading_S, X_WS=None, X_WE=None) -> np.ndarray:
         """f_e (6,) at the tip, W axes (eqs. 2.70-2.72). q may be None when both poses are given."""
