@@ -128,10 +128,16 @@ class CircleArc(VectorTrajectory):
     def _eval(self, t):
         th, thd, thdd = self.angle(t)
         c, s = math.cos(th), math.sin(th)
-        e_r = c * self.u + s * self.w
-        e_t = c * self.w - s * self.u
         r = self.radius
-        return self.center + r * e_r, (r * thd) * e_t, (r * thdd) * e_t - (r * thd * thd) * e_r
+        # e_r = c u + s w, e_t = c w - s u; p = center + r e_r, v = (r thd) e_t,
+        # a = (r thdd) e_t - (r thd thd) e_r: per component on Python floats, the same
+        # products and sums as the NumPy expressions on 3-vectors (and the same rounding)
+        (u0, u1, u2), (w0, w1, w2), (c0, c1, c2) = self.u.tolist(), self.w.tolist(), self.center.tolist()
+        r0, r1, r2 = c * u0 + s * w0, c * u1 + s * w1, c * u2 + s * w2
+        t0, t1, t2 = c * w0 - s * u0, c * w1 - s * u1, c * w2 - s * u2
+        kv, ka, kr = r * thd, r * thdd, r * thd * thd
+        return (np.array((c0 + r * r0, c1 + r * r1, c2 + r * r2)), np.array((kv * t0, kv * t1, kv * t2)),
+                np.array((ka * t0 - kr * r0, ka * t1 - kr * r1, ka * t2 - kr * r2)))
 
     def translated(self, dp) -> "CircleArc":
         """The same arc (shape, timing) moved by `dp` (3,) [m]."""

@@ -19,6 +19,8 @@ velocities are clamped to zero.
 
 from __future__ import annotations
 
+from bisect import bisect_right as _bisect_right
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -272,6 +274,20 @@ class SplineTrajectory(VectorTrajectory):
         self._c = self.spline.c  # (4, N-1, k): c0 u^3 + c1 u^2 + c2 u + c3
         self._x = t
         c0, c1, c2 = self._c[0], self._c[1], self._c[2]
+        # _eval's tables: p, v, a of a segment as one Horner scheme on (3, k) rows,
+        #   p = ((c0 u + c1) u + c2) u + c3
+        #   v = ((0 u + 3c0) u + 2c1) u + c2  = (3 c0 u + 2 c1) u + c2
+        #   a = ((0 u + 0) u + 6c0) u + 2c1   = 6 c0 u + 2 c1
+        # (0 u + x = x exactly for u >= 0, and 3c0, 2c1, 6c0 are the products the per-axis
+        # formulas form first): the same values as those formulas, in 6 NumPy calls instead of 16
+        z = np.zeros_like(c0)
+        c3 = self._c[3]
+        self._horner = np.ascontiguousarray(np.stack([np.stack([c0, z, z], axis=1),
+                                                      np.stack([c1, 3 * c0, z], axis=1),
+                                                      np.stack([c2, 2 * c1, 6 * c0], axis=1),
+                                                      np.stack([c3, c2, 2 * c1], axis=1)], axis=1))  # (N-1, 4, 3, k)
+        self._x_list = [float(x) for x in t]
+        self._i_last = len(self._x_list) - 2
         h = np.diff(t)[:, None]
         # |v| peaks at a knot or where a = 6 c0 u + 2 c1 = 0 inside a segment
         v_start, v_end = c2, 3 * c0 * h * h + 2 * c1 * h + c2
@@ -284,10 +300,14 @@ class SplineTrajectory(VectorTrajectory):
         self.peak_acceleration = np.max(np.abs(a_knots), axis=0)
 
     def _eval(self, t):
-        i = min(max(int(np.searchsorted(self._x, t, side="right")) - 1, 0), self._x.shape[0] - 2)
-        u = t - self._x[i]
-        c0, c1, c2, c3 = self._c[:, i, :]
-        p = ((c0 * u + c1) * u + c2) * u + c3
-        v = (3 * c0 * u + 2 * c1) * u + c2
-        a = 6 * c0 * u + 2 * c1
-        return p, v, a
+        x = self._x_list
+        i = min(max(_bisect_right(x, t) - 1, 0), self._i_last)  # = searchsorted(side="right") - 1, clamped
+        u = t - x[i]
+        h0, h1, h2, h3 = self._horner[i]  # (3, k) each: rows p, v, a (see _fit)
+        r = h0 * u
+        r += h1
+        r *= u
+        r += h2
+        r *= u
+        r += h3
+        return r[0], r[1], r[2]
