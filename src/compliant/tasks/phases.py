@@ -157,32 +157,41 @@ class TaskPhases:
 
     def update(self, t: float, p_meas, f_y: float) -> TaskReference:
         """Advance the phase logic at time t [s] and return robot 1's references."""
-        if self.phase == Phase.APPROACH and f_y > self.contact_threshold_n:
+        phase = self.phase
+        if phase == _APPROACH and f_y > self.contact_threshold_n:
             self._switch(t, p_meas, f_y)
-        if self.phase == Phase.SWITCH and t - self.t_switch >= self.force_ramp_s:
-            self.phase = Phase.CIRCLE
+            phase = self.phase
+        if phase == _SWITCH and t - self.t_switch >= self.force_ramp_s:
+            self.phase = phase = Phase.CIRCLE
             self.t_circle = self.t_phase = self.t_switch + self.force_ramp_s
-        if self.phase == Phase.CIRCLE and t - self.t_circle >= self.circle.duration:
-            self.phase = Phase.DONE
+        if phase == _CIRCLE and t - self.t_circle >= self.circle.duration:
+            self.phase = phase = Phase.DONE
             self.t_phase = self.t_circle + self.circle.duration
 
-        z = self._zero3
-        f_task = np.zeros(6)
+        # every returned array is new (the caller may keep or change them)
         center = None
-        if self.phase == Phase.APPROACH:
+        if phase == _APPROACH:
             s, sd, sdd = approach_offset(t - self.t_phase, self.approach_speed_mps)
             p, v, a = self._p0 + s * APPROACH_AXIS, sd * APPROACH_AXIS, sdd * APPROACH_AXIS
-        elif self.phase == Phase.SWITCH:
+            f_task = np.zeros(6)
+        elif phase >= _CIRCLE:  # CIRCLE or DONE
+            p, v, a = self.circle.sample(t - self.t_circle)
+            f_task = np.zeros(6)
+            f_task[1] = self.force_n
+            center = self.circle.center
+        elif phase == _SWITCH:
+            z = self._zero3
             p, v, a = self.p_contact.copy(), z.copy(), z.copy()
             f_task = self._ramp.sample(t - self.t_switch)[0]
             center = self.circle.center
-        elif self.phase in (Phase.CIRCLE, Phase.DONE):
-            p, v, a = self.circle.sample(t - self.t_circle)
-            f_task[1] = self.force_n
-            center = self.circle.center
         else:  # BIAS: the runner drives robot 1 in joint space
+            z = self._zero3
             p, v, a = self._p0.copy(), z.copy(), z.copy()
-        if self.phase >= Phase.SWITCH:
+            f_task = np.zeros(6)
+        if phase >= _SWITCH:
             p[1] = self.p_contact[1] + self.preload_m
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
-        return TaskReference(p, v, a, self._R, f_d, f_task, self.phase, center)
+        return TaskReference(p, v, a, self._R, f_d, f_task, phase, center)
+
+
+_APPROACH, _SWITCH, _CIRCLE = Phase.APPROACH, Phase.SWITCH, Phase.CIRCLE  # plain lookups in update
