@@ -21,6 +21,10 @@ Floors (minimal Pinocchio / LAPACK work, timed the same way, same run):
 The bare joint PID (eq. 3.1, no model term) needs no Pinocchio work and has
 no floor. Targets (issue 6/9): step median <= 1.5 x its floor, median < 50
 us, p99 < 200 us.
+
+The step rows use the default backend (compiled `compliant._native` when
+it is built, as in a run); rows marked ``[python]`` time the Python
+reference of the same laws in the same run, for comparison.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from scipy.linalg import lapack
 from ..control import (TABLE_4_1, TABLE_4_2, Compensation, ForceControl, HybridControl, ImpedanceControl,
                        JointComputedTorque, JointPID, Measurement, ModelTerms, ParallelControl, PoseError,
                        Reference, SafetySupervisor, TaskComputedTorque, TaskPID)
+from ..control import native
 from ..control.base import ControllerState
 from ..robots import rx160
 from ..sensors.filters import KalmanVelocity, KalmanWrench
@@ -81,26 +86,32 @@ class Loop:
         self.rj.q[:] = self.Q[n]
 
 
-def schemes(robot) -> list[tuple[str, object, str | None, bool]]:
-    """(name, controller, floor, task_reference) of every scheme, as configured in the thesis runs."""
+def schemes(robot, backend: str = "auto") -> list[tuple[str, object, str | None, bool]]:
+    """(name, controller, floor, task_reference) of every scheme, as configured in the thesis runs.
+
+    `backend` "auto" is what a run uses (compiled when built); "python" the
+    reference implementation, timed beside it for comparison.
+    """
     imp = {key: TABLE_4_2[key] for key in ("Lambda", "B", "K")}
+    b = dict(backend=backend)
     return [
-        ("JointPID (eq. 3.1), bare", JointPID(robot, {"kp": 1000, "kd": 50, "ki": 10}), None, False),
+        ("JointPID (eq. 3.1), bare", JointPID(robot, {"kp": 1000, "kd": 50, "ki": 10}, **b), None, False),
         ("JointPID + gravity", JointPID(robot, {"kp": 1000, "kd": 50, "ki": 10},
-                                        compensation=Compensation.gravity_only(robot)), F_G, False),
-        ("JointComputedTorque, full h_hat", JointComputedTorque(robot, {"kp": 400, "kd": 40}), F_JOINT, False),
-        ("TaskPID (eq. 3.2), gravity", TaskPID(robot, {"kp": 2000, "kd": 100}), F_PDG, True),
+                                        compensation=Compensation.gravity_only(robot), **b), F_G, False),
+        ("JointComputedTorque, full h_hat", JointComputedTorque(robot, {"kp": 400, "kd": 40}, **b), F_JOINT, False),
+        ("TaskPID (eq. 3.2), gravity", TaskPID(robot, {"kp": 2000, "kd": 100}, **b), F_PDG, True),
         ("TaskComputedTorque, full h_hat",
-         TaskComputedTorque(robot, {"kp": TABLE_4_1["kp"], "kd": TABLE_4_1["kd"]}), F_TASK, True),
-        ("ForceControl (eq. 3.3), full h_hat", ForceControl(robot, {"kfp": 1, "kfi": 5, "kfd": 100}), F_JOINT, True),
-        ("HybridControl (3.4-3.6), full h_hat", HybridControl(robot, TABLE_4_1), F_TASK, True),
-        ("ImpedanceControl (3.11), full h_hat", ImpedanceControl(robot, imp), F_TASK, True),
-        ("ParallelControl (3.12-3.16), full h_hat", ParallelControl(robot, TABLE_4_2), F_TASK, True),
+         TaskComputedTorque(robot, {"kp": TABLE_4_1["kp"], "kd": TABLE_4_1["kd"]}, **b), F_TASK, True),
+        ("ForceControl (eq. 3.3), full h_hat", ForceControl(robot, {"kfp": 1, "kfi": 5, "kfd": 100}, **b), F_JOINT,
+         True),
+        ("HybridControl (3.4-3.6), full h_hat", HybridControl(robot, TABLE_4_1, **b), F_TASK, True),
+        ("ImpedanceControl (3.11), full h_hat", ImpedanceControl(robot, imp, **b), F_TASK, True),
+        ("ParallelControl (3.12-3.16), full h_hat", ParallelControl(robot, TABLE_4_2, **b), F_TASK, True),
         ("ParallelControl, rotvec, no spring tool",
-         ParallelControl(robot, TABLE_4_2, orientation="rotvec", spring_tool=False), F_TASK, True),
+         ParallelControl(robot, TABLE_4_2, orientation="rotvec", spring_tool=False, **b), F_TASK, True),
         ("ParallelControl, h_hat = g + C qd + J^T f_e",
          ParallelControl(robot, TABLE_4_2, compensation=Compensation(robot, friction=False, balancer=False),
-                         spring_tool=False), F_TASK, True),
+                         spring_tool=False, **b), F_TASK, True),
     ]
 
 
@@ -142,6 +153,11 @@ def parts(robot, s: Loop, sup: SafetySupervisor | None = None) -> list[Case]:
     """Pieces of a step and of the cycle around it (for the profile; no target)."""
     terms = ModelTerms(robot)
     terms_ns = ModelTerms(robot, spring_tool=False)
+    extra = []
+    if native.AVAILABLE:
+        nt = native.NativeModelTerms(robot)
+        extra.append(Case("NativeModelTerms.update (spring tool, compiled)", lambda: nt.update(m.q, m.qd, m.f_e), s,
+                          F_TASK, "part"))
     full = Compensation(robot)
     pe, st = PoseError("euler"), ControllerState.zeros(6)
     kv = KalmanVelocity.for_robot(robot)
@@ -162,7 +178,7 @@ def parts(robot, s: Loop, sup: SafetySupervisor | None = None) -> list[Case]:
         Case("estimator: KalmanWrench.step", lambda: kw.step(m.f_e), s, role=P),
         Case("safety: SafetySupervisor.check", lambda: sup.check(m, tau0), s, role=P,
              note="healthy path (run() records if it tripped)"),
-    ]
+    ] + extra
 
 
 def cases(robot=None, sup: SafetySupervisor | None = None) -> list[Case]:
@@ -172,6 +188,10 @@ def cases(robot=None, sup: SafetySupervisor | None = None) -> list[Case]:
     for name, c, floor, task in schemes(robot):
         ref = s.r if task else s.rj
         out.append(Case(name, (lambda c=c, ref=ref: c.step(s.m, ref)), s, floor, role="step"))
+    if native.AVAILABLE:  # the Python reference of the same laws, for comparison (no target)
+        for name, c, floor, task in schemes(robot, "python"):
+            ref = s.r if task else s.rj
+            out.append(Case(f"{name} [python]", (lambda c=c, ref=ref: c.step(s.m, ref)), s, floor, role="part"))
     return out + parts(robot, s, sup)
 
 

@@ -9,6 +9,11 @@ Its `step` reads like its equation, built from:
 * `_errors(T, r)`         -> e = x_d - x (6,) and ed = v_d - V (6,), in W
 * `_gain(k, T6, v)`       -> diag(k) v with k diagonal in C (T6: C -> W, None if C = W)
 * `_tau_from_accel(T, w, h)` -> M J^-1 (w - J_dot qd) + h       (eqs. 3.5, 3.11, 3.16)
+
+With the compiled backend (`control.native`, the default when built) the
+terms are a `NativeModelTerms` and each law's step first tries its kernel
+(the same equation in C++); it falls back to the Python lines below it for
+the cycles a kernel does not cover (see `control.native`).
 """
 
 from __future__ import annotations
@@ -19,25 +24,62 @@ from ..errors import ConfigError
 from .base import ControllerState, check_period, reset_state
 from .compensation import Compensation
 from .frames import PoseError, rot6
-from .terms import ModelTerms
+from . import native
+from .native import NativeModelTerms
+from .terms import ModelTerms, make_terms
 
 
 class TaskSpaceController:
     """Base of the task-space schemes; see the module docstring."""
 
     def __init__(self, robot, *, frame: str = "tip", compensation: Compensation | None = None,
-                 orientation: str = "euler", period_s: float = 0.004, spring_tool: bool | None = None):
+                 orientation: str = "euler", period_s: float = 0.004, spring_tool: bool | None = None,
+                 backend: str = "auto"):
         self.robot = robot
         self.n = robot.n
         if robot.n != 6:
             raise ConfigError(f"task-space control needs a 6-joint arm (J square), {robot.name} has {robot.n}")
-        self.terms = ModelTerms(robot, frame, spring_tool)
+        self.terms = make_terms(robot, frame, spring_tool, backend)
         self.comp = Compensation(robot) if compensation is None else compensation
         if not isinstance(self.comp, Compensation):
             raise ConfigError(f"compensation must be a Compensation, got {type(self.comp).__name__}")
         self.pose_error = PoseError(orientation)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
+        # the compiled twin of h_hat (None: a term is a callable, or the Python backend)
+        self._ncomp = native.native_comp(self.comp) if native.use_compiled(backend) else None
+        self._kernel = None
+
+    @property
+    def gains(self):
+        return self._gains
+
+    @gains.setter
+    def gains(self, g) -> None:
+        self._gains = g
+        self._kernel = self._build_kernel()  # a kernel holds a copy of the gains
+
+    def _build_kernel(self):
+        """The law's compiled kernel for the current gains, or None (Python only)."""
+        return None
+
+    def _make_kernel(self, name: str, *pre, pose: bool = True):
+        args = self._native_args()
+        if self._ncomp is None or args is None:
+            return None
+        return native.kernel(name, *pre, *(args if pose else args[2:]))
+
+    def _native_args(self):
+        """(rotvec, switch_below, period) for a law kernel; None if the orientation error is not XYZ/rotvec."""
+        pe = self.pose_error
+        if pe.mode == "euler" and pe.seq != "XYZ":
+            return None
+        return pe.mode == "rotvec", pe.switch_below, self.period_s
+
+    def _native_ready(self, T) -> bool:
+        """This cycle can run in the kernel: compiled terms, compiled h_hat, and the XYZ set in use."""
+        return (self._kernel is not None and type(T) is NativeModelTerms and T.mode == "task"
+                and (self.state.euler_seq == "XYZ" or self.pose_error.mode == "rotvec"))
 
     def reset(self, state: ControllerState | None = None) -> None:
         """Start from `state` (copied; None: integrators zero, XYZ Euler set)."""

@@ -32,14 +32,15 @@ from .common import TaskSpaceController
 from .compensation import Compensation
 from .gains import PIDGains
 from .joint_pid import integrate
-from .terms import LWA, ModelTerms
+from . import native
+from .terms import LWA, ModelTerms, make_terms
 
 
 class JointComputedTorque:
     """Joint-space computed torque; gains (n,) in 1/s^2, 1/s, 1/s^3 (kd > 0 required)."""
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
-                 period_s: float = 0.004, spring_tool: bool | None = None):
+                 period_s: float = 0.004, spring_tool: bool | None = None, backend: str = "auto"):
         self.robot = robot
         self.n = robot.n
         if isinstance(gains, dict):
@@ -47,11 +48,22 @@ class JointComputedTorque:
         if not isinstance(gains, PIDGains) or gains.n != self.n:
             raise ConfigError(f"joint computed torque needs PIDGains with n = {self.n}, got {gains!r}")
         gains.require_damping("joint computed-torque gains")
-        self.gains = gains
         self.comp = Compensation(robot) if compensation is None else compensation
-        self.terms = ModelTerms(robot, "tip", spring_tool)
+        mode = "task" if self.comp.contact else "joint"  # M and h at least
+        self.terms = make_terms(robot, "tip", spring_tool, backend, mode)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
+        self._native = native.JointKernel(self.comp, True, self.period_s, backend, mode)
+        self.gains = gains
+
+    @property
+    def gains(self):
+        return self._gains
+
+    @gains.setter
+    def gains(self, g) -> None:
+        self._gains = g
+        self._native.set_gains(g)
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
@@ -59,8 +71,11 @@ class JointComputedTorque:
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
             raise ConfigError("JointComputedTorque needs a joint reference (Reference.joint, or TaskToJoint)")
-        g, s = self.gains, self.state
         T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+        tau = self._native.step(T, m, r, self.state)
+        if tau is not None:
+            return tau
+        g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
         s.k += 1
@@ -79,11 +94,22 @@ class TaskComputedTorque(TaskSpaceController):
             raise ConfigError(f"task computed torque needs 6-axis PIDGains, got {gains!r}")
         gains.require_damping("task computed-torque gains")
         self.gains = gains
-        self._has_i = bool(np.any(gains.ki > 0))
+
+    def _build_kernel(self):
+        self._has_i = bool(np.any(self.gains.ki > 0))
+        return self._make_kernel("TaskPD", self.gains, True)
 
     def step(self, m, r) -> np.ndarray:
-        g, s = self.gains, self.state
         T = self._update(m)
+        if self._native_ready(T):
+            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, m.f_e, r.R_WC, self.state.i_x)
+            if tau is not None:
+                self.state.k += 1
+                return tau
+        return self._step(T, m, r)
+
+    def _step(self, T, m, r) -> np.ndarray:
+        g, s = self.gains, self.state
         e, ed = self._errors(T, r)
         T6 = self._frame(r)
         s.k += 1

@@ -59,12 +59,23 @@ class HybridControl(TaskSpaceController):
             gains = HybridGains.from_dict(gains)
         if not isinstance(gains, HybridGains):
             raise ConfigError(f"hybrid control needs HybridGains, got {gains!r}")
-        self.gains = gains
         self.jdot_selected = bool(jdot_selected)
+        self.gains = gains
+
+    def _build_kernel(self):
+        return self._make_kernel("Hybrid", self.gains, self.jdot_selected)
 
     def step(self, m, r) -> np.ndarray:
-        gm, gf, s = self.gains.motion, self.gains.force, self.state
         T = self._update(m)
+        if self._native_ready(T):
+            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, r.f_d, r.S, m.f_e, r.R_WC, self.state.i_f)
+            if tau is not None:
+                self.state.k += 1
+                return tau
+        return self._step(T, m, r)
+
+    def _step(self, T, m, r) -> np.ndarray:
+        gm, gf, s = self.gains.motion, self.gains.force, self.state
         e, ed = self._errors(T, r)
         T6 = self._frame(r)
         S = r.S

@@ -16,7 +16,8 @@ from ..errors import ConfigError
 from .base import ControllerState, check_period, reset_state
 from .compensation import Compensation
 from .gains import PIDGains
-from .terms import ModelTerms
+from . import native
+from .terms import make_terms
 
 
 def integrate(i, dt: float, err, limit, clamped: bool = True) -> None:
@@ -30,18 +31,29 @@ class JointPID:
     """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
-                 period_s: float = 0.004):
+                 period_s: float = 0.004, backend: str = "auto"):
         self.robot = robot
         self.n = robot.n
         if isinstance(gains, dict):
             gains = PIDGains.from_dict(gains, n=self.n, owner="joint PID gains")
         if not isinstance(gains, PIDGains) or gains.n != self.n:
             raise ConfigError(f"joint PID needs PIDGains with n = {self.n}, got {gains!r}")
-        self.gains = gains
         self.comp = Compensation.none(robot) if compensation is None else compensation
-        self.terms = ModelTerms(robot, "tip", spring_tool=False) if self.comp.terms_on else None
+        mode = native.terms_mode_for(self.comp) if self.comp.terms_on else None
+        self.terms = make_terms(robot, "tip", False, backend, mode) if mode else None
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
+        self._native = native.JointKernel(self.comp if mode else None, False, self.period_s, backend, mode)
+        self.gains = gains
+
+    @property
+    def gains(self):
+        return self._gains
+
+    @gains.setter
+    def gains(self, g) -> None:
+        self._gains = g
+        self._native.set_gains(g)
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
@@ -49,12 +61,17 @@ class JointPID:
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
             raise ConfigError("JointPID needs a joint reference (Reference.joint(q, qd, qdd))")
+        T = None
+        if self.terms is not None:
+            T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+        tau = self._native.step(T, m, r, self.state)
+        if tau is not None:
+            return tau
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
         s.k += 1
         tau = g.kp * e + g.kd * (r.qd - m.qd) + g.ki * s.i_q
-        if self.terms is not None:
-            T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+        if T is not None:
             tau += self.comp.torque(T, m.f_e)
         return tau

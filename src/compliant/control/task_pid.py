@@ -35,9 +35,20 @@ class TaskPID(TaskSpaceController):
             raise ConfigError(f"task PID needs 6-axis PIDGains, got {gains!r}")
         self.gains = gains
 
+    def _build_kernel(self):
+        return self._make_kernel("TaskPD", self.gains, False)
+
     def step(self, m, r) -> np.ndarray:
-        g, s = self.gains, self.state
         T = self._update(m)
+        if self._native_ready(T):
+            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, m.f_e, r.R_WC, self.state.i_x)
+            if tau is not None:
+                self.state.k += 1
+                return tau
+        return self._step(T, m, r)
+
+    def _step(self, T, m, r) -> np.ndarray:
+        g, s = self.gains, self.state
         e, ed = self._errors(T, r)
         T6 = self._frame(r)
         eC, edC = self._to_C(T6, e), self._to_C(T6, ed)

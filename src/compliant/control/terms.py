@@ -33,6 +33,36 @@ _dposv = lapack.dposv
 _dsymv = blas.dsymv
 
 
+def check_terms_options(robot, frame, spring_tool, sing_tol, dls_damping) -> bool:
+    """Validate the options of `ModelTerms` (and its compiled twin); return whether the spring tool is on."""
+    if frame not in robot.frame_ids:
+        raise ConfigError(f"unknown frame {frame!r}; valid frames: {sorted(robot.frame_ids)}")
+    tool = robot.tool
+    has_spring = tool is not None and getattr(tool, "spring", False) and frame == "tip"
+    if spring_tool is None:
+        spring_tool = has_spring
+    if spring_tool and not has_spring:
+        raise ConfigError(f"spring_tool=True needs a spring tool on the 'tip' frame; {robot.name} has "
+                          f"tool {getattr(tool, 'name', None)!r} and frame {frame!r}")
+    if not (0 <= sing_tol < 1):
+        raise ConfigError(f"sing_tol must be in [0, 1), got {sing_tol}")
+    if not dls_damping > 0:
+        raise ConfigError(f"dls_damping must be > 0 [m], got {dls_damping}")
+    return bool(spring_tool)
+
+
+def make_terms(robot, frame: str = "tip", spring_tool: bool | None = None, backend: str = "auto",
+               mode: str = "task"):
+    """`ModelTerms` / `JointTerms`, or their compiled twin (`control.native`) when `backend` allows it."""
+    from . import native  # noqa: PLC0415
+
+    if native.use_compiled(backend):
+        return native.NativeModelTerms(robot, frame, spring_tool, mode=mode)
+    if mode == "task":
+        return ModelTerms(robot, frame, spring_tool)
+    return JointTerms(robot)
+
+
 class ModelTerms:
     """M, h = C qd + g, g, J, J_dot qd, pose and twist of one frame, updated once per cycle.
 
@@ -47,26 +77,13 @@ class ModelTerms:
 
     def __init__(self, robot, frame: str = "tip", spring_tool: bool | None = None,
                  sing_tol: float = 1e-5, dls_damping: float = 1e-2):
-        if frame not in robot.frame_ids:
-            raise ConfigError(f"unknown frame {frame!r}; valid frames: {sorted(robot.frame_ids)}")
+        self.spring_tool = check_terms_options(robot, frame, spring_tool, sing_tol, dls_damping)
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.fid = robot.frame_ids[frame]
         self.frame = frame
         self.n = robot.n
-        tool = robot.tool
-        has_spring = tool is not None and getattr(tool, "spring", False) and frame == "tip"
-        if spring_tool is None:
-            spring_tool = has_spring
-        if spring_tool and not has_spring:
-            raise ConfigError(f"spring_tool=True needs a spring tool on the 'tip' frame; {robot.name} has "
-                              f"tool {getattr(tool, 'name', None)!r} and frame {frame!r}")
-        self.spring_tool = bool(spring_tool)
-        if not (0 <= sing_tol < 1):
-            raise ConfigError(f"sing_tol must be in [0, 1), got {sing_tol}")
-        if not dls_damping > 0:
-            raise ConfigError(f"dls_damping must be > 0 [m], got {dls_damping}")
         self.sing_tol = float(sing_tol)
         self._lam2 = float(dls_damping) ** 2
         self.singular = False
@@ -104,6 +121,12 @@ class ModelTerms:
         if add is None:
             return _dsymv(1.0, self.M, y)
         return _dsymv(1.0, self.M, y, 1.0, add)
+
+    def frame_pose(self, name: str) -> np.ndarray:
+        """(4, 4) pose in W of a frame of the robot at the state of the last update."""
+        if name not in self.robot.frame_ids:
+            raise ConfigError(f"unknown frame {name!r}; valid frames: {sorted(self.robot.frame_ids)}")
+        return pin.updateFramePlacement(self.model, self.data, self.robot.frame_ids[name]).homogeneous
 
     def solve_J(self, b) -> np.ndarray:
         """J^-1 b (6,), LU with a damped least-squares fallback near singularities."""

@@ -28,7 +28,7 @@ import pinocchio as pin
 from ..analysis.log import EXPERIMENT_COLUMNS, LOG_DIRNAME, LogWriter, read_log
 from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
-from ..control.terms import JointTerms
+from ..control.terms import make_terms
 from ..errors import ConfigError
 from ..robots import rx160, rx160l
 from ..spatial import rot_to_euler
@@ -91,7 +91,7 @@ class Experiment:
         self.r2 = rx160l()
         self.ctl1 = setup.robot1_control(cfg, self.r1)
         self.ctl2 = setup.robot2_control(cfg, self.r2, self.cell.plate_load_F())
-        self.terms2 = JointTerms(self.r2)  # robot 2 needs only M, h, g: no frame quantities
+        self.terms2 = make_terms(self.r2, backend=cfg["control.backend"], mode="joint")  # robot 2: M, h, g only
         self.kv1 = setup.velocity_estimator(cfg, self.r1)
         self.kv2 = setup.velocity_estimator(cfg, self.r2)
         self.wf = setup.wrench_filter(cfg)
@@ -103,7 +103,6 @@ class Experiment:
         self.refj1 = setup.blank_reference(joint=True)
         self.ref2 = setup.blank_reference(joint=True)
         self.terms = self.ctl1.contact.terms  # one Pinocchio pass per cycle, shared by the controllers
-        self.fid_S = self.r1.frame_ids["sensor"]
         self.comp = None  # FTCompensator after identification
         self.ident = None
         self.q2_traj = None
@@ -140,8 +139,8 @@ class Experiment:
         T = self.terms.update(m.q, m.qd, self.f_e)  # tool length from the last cycle's f_e
         m.terms = T
         if self.comp is not None:
-            oMs = pin.updateFramePlacement(self.terms.model, self.terms.data, self.fid_S)
-            f = self.comp.f_e_trusted(reading.wrench, oMs.rotation, T.p - oMs.translation)
+            X_WS = T.frame_pose("sensor")
+            f = self.comp.f_e_trusted(reading.wrench, X_WS[:3, :3], T.p - X_WS[:3, 3])
             if self.wf is not None:
                 f = self.wf.step(f)
             self.f_e[:] = f

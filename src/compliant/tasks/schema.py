@@ -35,6 +35,7 @@ SCHEMA = Schema(
         # ---------------------------------------------------------------- rates
         F("control.period_s", "float", 0.004, "control period of both robots (thesis: 250 Hz)", "s", 0.001, 0.01),
         F("control.physics_dt_s", "float", 0.001, "physics step of the simulated cell (1-5 kHz); the control period must be a whole multiple", "s", 0.0002, 0.001),
+        F("control.backend", "str", "auto", "where the control laws and model terms run: compiled C++ (compliant._native, same equations, tested equal) or Python; auto: compiled when built", choices=("auto", "compiled", "python")),
         F("control.orientation", "str", "euler_xyz", "orientation error: XYZ Euler angles as the thesis (switching set near its singularity) or rotation vector", choices=("euler_xyz", "rotvec")),
         # ---------------------------------------------------------------- task phases (thesis 4.2)
         F("task.force_n", "float", 30.0, "desired contact force along the approach axis in phase 3 (must exceed task.contact_threshold_n and 2 x safety.contact_loss_n)", "N", 5.0, 80.0),

@@ -120,6 +120,7 @@ def robot1_control(cfg: dict, robot) -> Robot1Control:
         compensation=compensation(cfg, robot),
         orientation="euler" if cfg["control.orientation"] == "euler_xyz" else "rotvec",
         period_s=cfg["control.period_s"],
+        backend=cfg["control.backend"],
     )
     if cfg["experiment.scheme"] == "hybrid":
         # one law; in free motion S = I (every axis motion controlled), after contact S of Table 4.1
@@ -133,7 +134,8 @@ def robot1_control(cfg: dict, robot) -> Robot1Control:
         S = np.ones(6)
     joint_comp = compensation(cfg, robot, contact=False)
     joint = JointComputedTorque(robot, {"kp": list(cfg["gains.joint.kp"]), "kd": list(cfg["gains.joint.kd"])},
-                                compensation=joint_comp, period_s=cfg["control.period_s"])
+                                compensation=joint_comp, period_s=cfg["control.period_s"],
+                                backend=cfg["control.backend"])
     switch = BumplessSwitch(approach, cfg["safety.max_torque_step_nm"], n=robot.n)
     return Robot1Control(approach, contact, switch, joint, S)
 
@@ -148,7 +150,7 @@ def robot2_control(cfg: dict, robot2, payload) -> JointComputedTorque:
     with_payload(robot2, payload)
     comp = compensation(cfg, robot2, contact=False)
     return JointComputedTorque(robot2, {"kp": list(cfg["robot2.kp"]), "kd": list(cfg["robot2.kd"])}, compensation=comp,
-                               period_s=cfg["control.period_s"])
+                               period_s=cfg["control.period_s"], backend=cfg["control.backend"])
 
 
 def velocity_estimator(cfg: dict, robot):

@@ -1,0 +1,719 @@
+// compliant._native: the control cycle of compliant.control, compiled.
+//
+// One Pinocchio pass per cycle (the same algorithms as compliant.control.terms,
+// through Pinocchio's C++ templates instead of its Python bindings) and the
+// control laws of thesis chapter 3 written out over Eigen fixed-size types.
+// The Python classes in compliant.control are the reference: every kernel
+// here has a Python twin, and tests/test_native.py checks they agree to
+// rounding for every scheme, compensation term and frame option.
+//
+// What is here and what is not:
+//   * Terms     : ModelTerms (mode "task": computeAllTerms + tip frame),
+//                 JointTerms (mode "joint": crba + nonLinearEffects + gravity),
+//                 gravity only (mode "gravity"). The spring tool's d_e(f)
+//                 (corrected eq. 2.27) from coefficients handed over by Python.
+//   * Comp      : h_hat of compensation.py: gravity, Coriolis, +J^T f_e, the
+//                 smooth friction model (tanh), the joint-2 balancer.
+//   * kernels   : joint PID (3.1), joint and task computed torque, task PID
+//                 (3.2), explicit force (3.3), hybrid (3.4-3.6), impedance
+//                 (3.11), parallel (3.12-3.16).
+//   * The orientation error is the XYZ Euler one (eq. 2.10) or the rotation
+//     vector. Euler-set switching near gimbal lock is not here: a kernel
+//     returns None when the XYZ set is near its singularity (or another set is
+//     in use) and the Python step takes that cycle (same state, same result).
+//
+// Memory: every output of Terms lives in a NumPy array allocated by the Python
+// side and handed over at construction (Eigen::Map onto its buffer), so the
+// Python attributes T.M, T.J, T.p ... are plain arrays that cost nothing to read.
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/spatial.hpp>
+
+#include <pybind11/pybind11.h>
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace py = pybind11;
+namespace pin = pinocchio;
+
+using Vec = Eigen::VectorXd;
+using Vec3 = Eigen::Vector3d;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat3 = Eigen::Matrix3d;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using RMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+using RMat4 = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
+using RMat6 = Eigen::Matrix<double, 6, 6, Eigen::RowMajor>;
+using CRefV = Eigen::Ref<const Vec>;
+using RefV = Eigen::Ref<Vec>;
+using CRefR3 = Eigen::Ref<const RMat3>;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kTwoPi = 2.0 * kPi;
+
+// Python's (a + pi) % (2 pi) - pi: floored modulo, result in [-pi, pi).
+inline double wrap(double a) {
+  double x = std::fmod(a + kPi, kTwoPi);
+  if (x != 0.0 && x < 0.0) x += kTwoPi;
+  return x - kPi;
+}
+
+// A NumPy float64 array's buffer, checked for shape and memory order.
+double* buffer(py::array& a, std::initializer_list<py::ssize_t> shape, bool fortran, const char* name) {
+  if (!py::isinstance<py::array_t<double>>(a)) throw std::invalid_argument(std::string(name) + ": float64 array needed");
+  if (a.ndim() != static_cast<py::ssize_t>(shape.size())) throw std::invalid_argument(std::string(name) + ": wrong ndim");
+  py::ssize_t k = 0;
+  for (auto s : shape) {
+    if (a.shape(k) != s) throw std::invalid_argument(std::string(name) + ": wrong shape");
+    ++k;
+  }
+  const int flag = fortran ? py::array::f_style : py::array::c_style;
+  if (!(a.flags() & flag) || !a.writeable())
+    throw std::invalid_argument(std::string(name) + ": writeable contiguous array needed");
+  return static_cast<double*>(a.mutable_data());
+}
+
+pin::SE3 se3(const RMat4& X) { return pin::SE3(Mat3(X.block<3, 3>(0, 0)), Vec3(X.block<3, 1>(0, 3))); }
+
+// The spring tool's length d_e(f) (corrected eq. 2.27), Horner form as robots/tools.py.
+struct Spring {
+  bool on = false;
+  double free_len = 0, clamp_f = 0, clamp_len = 0;
+  std::vector<double> c;  // L = free + f (c0 + f (c1 + ... f c5))
+  double length(double f) const {
+    if (f <= 0.0) return free_len;
+    if (f >= clamp_f) return clamp_len;
+    double s = c.back();
+    for (int k = static_cast<int>(c.size()) - 2; k >= 0; --k) s = c[k] + f * s;
+    return free_len + f * s;
+  }
+};
+
+}  // namespace
+
+// ---------------------------------------------------------------------------- Terms
+class Terms {
+ public:
+  enum Mode { TASK = 0, JOINT = 1, GRAVITY = 2 };
+
+  // joints: list of (kind, axis (3,), parent, placement (4, 4), mass, lever (3,), inertia (3, 3))
+  // frames: list of (name, parent joint, placement (4, 4)); the controlled frame is frames[frame_index]
+  Terms(const py::list& joints, const py::list& frames, CRefV armature, const Vec3& gravity, int mode, int frame_index,
+        double sing_tol, double dls_damping, py::dict out, py::object tip_translation, py::object spring)
+      : mode_(static_cast<Mode>(mode)), sing_tol_(sing_tol), lam2_(dls_damping * dls_damping) {
+    for (auto item : joints) {
+      auto t = item.cast<py::tuple>();
+      auto kind = t[0].cast<std::string>();
+      Vec3 axis = t[1].cast<Vec3>();
+      auto parent = t[2].cast<int>();
+      RMat4 X = t[3].cast<RMat4>();
+      double mass = t[4].cast<double>();
+      Vec3 lever = t[5].cast<Vec3>();
+      Mat3 I = t[6].cast<RMat3>();
+      pin::JointIndex jid;
+      const std::string name = "j" + std::to_string(model_.njoints);
+      if (kind == "JointModelRX") jid = model_.addJoint(parent, pin::JointModelRX(), se3(X), name);
+      else if (kind == "JointModelRY") jid = model_.addJoint(parent, pin::JointModelRY(), se3(X), name);
+      else if (kind == "JointModelRZ") jid = model_.addJoint(parent, pin::JointModelRZ(), se3(X), name);
+      else if (kind == "JointModelRevoluteUnaligned")
+        jid = model_.addJoint(parent, pin::JointModelRevoluteUnaligned(axis), se3(X), name);
+      else if (kind == "JointModelPX") jid = model_.addJoint(parent, pin::JointModelPX(), se3(X), name);
+      else if (kind == "JointModelPY") jid = model_.addJoint(parent, pin::JointModelPY(), se3(X), name);
+      else if (kind == "JointModelPZ") jid = model_.addJoint(parent, pin::JointModelPZ(), se3(X), name);
+      else if (kind == "JointModelPrismaticUnaligned")
+        jid = model_.addJoint(parent, pin::JointModelPrismaticUnaligned(axis), se3(X), name);
+      else throw std::invalid_argument("compiled terms: joint type " + kind + " is not supported");
+      model_.appendBodyToJoint(jid, pin::Inertia(mass, lever, I), pin::SE3::Identity());
+    }
+    n_ = model_.nv;
+    if (armature.size() != n_) throw std::invalid_argument("armature must have one value per joint");
+    model_.armature = armature;
+    model_.gravity.linear(gravity);
+    for (auto item : frames) {
+      auto t = item.cast<py::tuple>();
+      model_.addFrame(pin::Frame(t[0].cast<std::string>(), t[1].cast<int>(), se3(t[2].cast<RMat4>()), pin::OP_FRAME));
+    }
+    if (frame_index < 0 || frame_index >= static_cast<int>(py::len(frames)))
+      throw std::invalid_argument("frame_index out of range");
+    fid_ = static_cast<pin::FrameIndex>(model_.nframes - py::len(frames) + frame_index);
+    data_ = pin::Data(model_);
+    fid_first_ = static_cast<pin::FrameIndex>(model_.nframes - py::len(frames));
+
+    // the output buffers (NumPy arrays owned by the Python side)
+    keep_ = out;
+    auto arr = [&](const char* k) { return out[k].cast<py::array>(); };
+    py::array a;
+    a = arr("M"); new (&M) Eigen::Map<Eigen::MatrixXd>(buffer(a, {n_, n_}, true, "M"), n_, n_);
+    a = arr("h"); new (&h) Eigen::Map<Vec>(buffer(a, {n_}, false, "h"), n_);
+    a = arr("g"); new (&g) Eigen::Map<Vec>(buffer(a, {n_}, false, "g"), n_);
+    a = arr("q"); new (&q) Eigen::Map<Vec>(buffer(a, {n_}, false, "q"), n_);
+    a = arr("qd"); new (&qd) Eigen::Map<Vec>(buffer(a, {n_}, false, "qd"), n_);
+    a = arr("J"); new (&J) Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic>>(buffer(a, {6, n_}, true, "J"), 6, n_);
+    a = arr("Jdqd"); new (&Jdqd) Eigen::Map<Vec6>(buffer(a, {6}, false, "Jdqd"));
+    a = arr("V"); new (&V) Eigen::Map<Vec6>(buffer(a, {6}, false, "V"));
+    a = arr("p"); new (&p) Eigen::Map<Vec3>(buffer(a, {3}, false, "p"));
+    a = arr("R"); new (&R) Eigen::Map<Mat3>(buffer(a, {3, 3}, true, "R"));
+    J.setZero();
+
+    // the robot's tip translation (a view into the Python model's frame): read every cycle, written by the spring
+    if (!tip_translation.is_none()) {
+      tip_ = tip_translation.cast<py::array>();
+      tip_z_ = buffer(tip_, {3}, false, "tip_translation") + 2;
+    }
+    if (!spring.is_none()) {
+      auto s = spring.cast<py::tuple>();
+      spring_.on = true;
+      spring_.free_len = s[0].cast<double>();
+      spring_.c = s[1].cast<std::vector<double>>();
+      spring_.clamp_f = s[2].cast<double>();
+      spring_.clamp_len = s[3].cast<double>();
+      robot_ = s[4];  // its _tool_length follows the spring, as Robot.set_tool_length does
+      if (spring_.c.empty() || tip_z_ == nullptr) throw std::invalid_argument("spring tool needs coefficients and the tip");
+    }
+  }
+
+  int n() const { return static_cast<int>(n_); }
+  Mode mode() const { return mode_; }
+
+  void update(const CRefV& q_in, const CRefV& qd_in, const Vec6* f_e) {
+    if (q_in.size() != n_ || qd_in.size() != n_) throw std::invalid_argument("q and qd must have n entries");
+    q = q_in;
+    qd = qd_in;
+    if (mode_ == GRAVITY) {
+      g = pin::computeGeneralizedGravity(model_, data_, q);
+      return;
+    }
+    if (mode_ == JOINT) {
+      M = pin::crba(model_, data_, q);
+      h = pin::nonLinearEffects(model_, data_, q, qd);
+      g = pin::computeGeneralizedGravity(model_, data_, q);
+      return;
+    }
+    pin::computeAllTerms(model_, data_, q, qd);
+    if (spring_.on && f_e != nullptr) {
+      const auto z = data_.oMi[n_].rotation().col(2);  // flange z axis in W
+      const Vec6& f = *f_e;
+      const double f_ax = z[0] * f[0] + z[1] * f[1] + z[2] * f[2];
+      const double L = spring_.length(f_ax);
+      if (L != *tip_z_) {
+        *tip_z_ = L;
+        robot_.attr("_tool_length") = L;
+      }
+    }
+    if (tip_z_ != nullptr) model_.frames[fid_].placement.translation()[2] = *tip_z_;
+    const pin::SE3& oMf = pin::updateFramePlacement(model_, data_, fid_);
+    p = oMf.translation();
+    R = oMf.rotation();
+    pin::getFrameJacobian(model_, data_, fid_, pin::LOCAL_WORLD_ALIGNED, J);
+    Jdqd = pin::getFrameClassicalAcceleration(model_, data_, fid_, pin::LOCAL_WORLD_ALIGNED).toVector();
+    M = data_.M;
+    h = data_.nle;
+    g = data_.g;
+    V.noalias() = J * qd;
+  }
+
+  // J^-1 b by LU; damped least squares when the smallest pivot is below sing_tol times the largest
+  Vec6 solve_J(const Vec6& b) {
+    const Mat6 Jm = J;
+    Eigen::PartialPivLU<Mat6> lu(Jm);
+    const Vec6 d = lu.matrixLU().diagonal().cwiseAbs();
+    if (d.minCoeff() > sing_tol_ * d.maxCoeff()) {
+      singular = false;
+      return lu.solve(b);
+    }
+    singular = true;
+    Mat6 A = Jm * Jm.transpose();
+    A.diagonal().array() += lam2_;
+    return Jm.transpose() * A.llt().solve(b);
+  }
+
+  Vec M_times(const Vec& y) const { return M.selfadjointView<Eigen::Upper>() * y; }
+
+  RMat4 frame_pose(int k) {  // pose of frames[k] at the state of the last update (task mode)
+    const auto fid = static_cast<pin::FrameIndex>(fid_first_ + k);
+    if (k < 0 || fid >= static_cast<pin::FrameIndex>(model_.nframes)) throw std::out_of_range("frame index");
+    if (fid == fid_ && tip_z_ != nullptr) model_.frames[fid].placement.translation()[2] = *tip_z_;
+    RMat4 X = pin::updateFramePlacement(model_, data_, fid).toHomogeneousMatrix();
+    return X;
+  }
+
+  // outputs (views onto the Python side's arrays)
+  Eigen::Map<Eigen::MatrixXd> M{nullptr, 0, 0};
+  Eigen::Map<Vec> h{nullptr, 0}, g{nullptr, 0}, q{nullptr, 0}, qd{nullptr, 0};
+  Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic>> J{nullptr, 6, 0};
+  Eigen::Map<Vec6> Jdqd{nullptr}, V{nullptr};
+  Eigen::Map<Vec3> p{nullptr};
+  Eigen::Map<Mat3> R{nullptr};
+  bool singular = false;
+
+ private:
+  pin::Model model_;
+  pin::Data data_;
+  pin::FrameIndex fid_ = 0, fid_first_ = 0;
+  Eigen::Index n_ = 0;
+  Mode mode_;
+  double sing_tol_, lam2_;
+  py::dict keep_;
+  py::array tip_;
+  double* tip_z_ = nullptr;
+  Spring spring_;
+  py::object robot_;
+};
+
+// ---------------------------------------------------------------------------- Comp (h_hat)
+class Comp {
+ public:
+  Comp(bool gravity, bool coriolis, bool contact, py::object friction, py::object balancer, int n)
+      : gravity_(gravity), coriolis_(coriolis), contact_(contact), n_(n) {
+    if (!friction.is_none()) {  // (Fc, dF, inv_vs, delta, Fv, c56, inv_smooth)
+      auto t = friction.cast<py::tuple>();
+      fr_ = true;
+      Fc_ = t[0].cast<Vec>();
+      dF_ = t[1].cast<Vec>();
+      inv_vs_ = t[2].cast<Vec>();
+      delta_ = t[3].cast<Vec>();
+      Fv_ = t[4].cast<Vec>();
+      c56_ = t[5].cast<double>();
+      inv_smooth_ = t[6].cast<double>();
+      for (const Vec* v : {&Fc_, &dF_, &inv_vs_, &delta_, &Fv_})
+        if (v->size() != n) throw std::invalid_argument("friction parameters need one value per joint");
+      if (c56_ != 0.0 && n < 6) throw std::invalid_argument("wrist coupling needs 6 joints");
+    }
+    if (!balancer.is_none()) {  // (joint, a, b, theta0, k, F0, L0)
+      auto t = balancer.cast<py::tuple>();
+      bal_ = true;
+      bj_ = t[0].cast<int>();
+      a_ = t[1].cast<double>(); b_ = t[2].cast<double>(); th0_ = t[3].cast<double>();
+      k_ = t[4].cast<double>(); F0_ = t[5].cast<double>(); L0_ = t[6].cast<double>();
+      if (bj_ < 0 || bj_ >= n) throw std::invalid_argument("balancer joint out of range");
+    }
+  }
+
+  bool needs_jacobian() const { return contact_; }
+
+  Vec torque(const Terms& T, const Vec6& f_e) const {
+    Vec out(n_);
+    if (gravity_ && coriolis_) out = T.h;
+    else if (gravity_) out = T.g;
+    else if (coriolis_) out = T.h - T.g;
+    else out.setZero();
+    if (contact_) out.noalias() += T.J.transpose() * f_e;
+    if (fr_) {
+      Vec w = T.qd;
+      if (c56_ != 0.0) w[5] += c56_ * w[4];
+      Vec phi(n_);
+      for (Eigen::Index i = 0; i < n_; ++i) {
+        const double x = std::abs(w[i] * inv_vs_[i]);
+        phi[i] = std::tanh(w[i] * inv_smooth_) * (Fc_[i] + dF_[i] * std::exp(-std::pow(x, delta_[i]))) + Fv_[i] * w[i];
+      }
+      if (c56_ != 0.0) phi[4] += c56_ * phi[5];
+      out += phi;
+    }
+    if (bal_) {
+      const double th = T.q[bj_] + th0_;
+      const double L = std::sqrt(a_ * a_ + b_ * b_ - 2.0 * a_ * b_ * std::cos(th));
+      const double F = F0_ + k_ * (L - L0_);
+      out[bj_] += F * (a_ * b_ * std::sin(th) / L);
+    }
+    return out;
+  }
+
+ private:
+  bool gravity_, coriolis_, contact_;
+  Eigen::Index n_;
+  bool fr_ = false, bal_ = false;
+  Vec Fc_, dF_, inv_vs_, delta_, Fv_;
+  double c56_ = 0, inv_smooth_ = 0;
+  int bj_ = 0;
+  double a_ = 0, b_ = 0, th0_ = 0, k_ = 0, F0_ = 0, L0_ = 0;
+};
+
+// ---------------------------------------------------------------------------- task-space pieces
+namespace {
+
+// XYZ Euler angles (eq. 2.7)
+inline Vec3 xyz_angles(const Mat3& r) {
+  return Vec3(std::atan2(-r(1, 2), r(2, 2)), std::atan2(r(0, 2), std::hypot(r(0, 0), r(0, 1))),
+              std::atan2(-r(0, 1), r(0, 0)));
+}
+
+// Pose error e = (p_d - p, e_o) of frames.PoseError; false if the XYZ set is too close to gimbal lock.
+// rotvec: e_o = log3(R_d R^T). euler: e_o = E_R(phi) wrap(phi_d - phi), XYZ set.
+bool pose_error(const Vec3& p_d, const Mat3& R_d, const Terms& T, bool rotvec, double switch_below, Vec6& e) {
+  e.head<3>() = p_d - T.p;
+  if (rotvec) {
+    const Mat3 Rerr = R_d * T.R.transpose();
+    e.tail<3>() = pin::log3(Rerr);
+    return true;
+  }
+  const Mat3 R = T.R;
+  if (std::hypot(R(0, 0), R(0, 1)) < switch_below) return false;
+  const Vec3 ang = xyz_angles(R), angd = xyz_angles(R_d);
+  const double a = ang[0], b = ang[1];
+  const double da = wrap(angd[0] - a), db = wrap(angd[1] - b), dc = wrap(angd[2] - ang[2]);
+  const double ca = std::cos(a), sa = std::sin(a), cb = std::cos(b), sb = std::sin(b);
+  e[3] = da + sb * dc;
+  e[4] = ca * db - sa * cb * dc;
+  e[5] = sa * db + ca * cb * dc;
+  return true;
+}
+
+// The compliance frame: v in W -> C and back (R_WC block-diagonal); identity when absent.
+struct CFrame {
+  bool on = false;
+  Mat3 R;
+  explicit CFrame(const py::object& R_WC) {
+    if (!R_WC.is_none()) {
+      on = true;
+      R = R_WC.cast<RMat3>();
+    }
+  }
+  Vec6 toC(const Vec6& v) const {
+    if (!on) return v;
+    Vec6 o;
+    o.head<3>().noalias() = R.transpose() * v.head<3>();
+    o.tail<3>().noalias() = R.transpose() * v.tail<3>();
+    return o;
+  }
+  Vec6 toW(const Vec6& v) const {
+    if (!on) return v;
+    Vec6 o;
+    o.head<3>().noalias() = R * v.head<3>();
+    o.tail<3>().noalias() = R * v.tail<3>();
+    return o;
+  }
+};
+
+template <class E, class L>
+inline void integrate(RefV i, double dt, const E& err, const L& limit, bool clamped) {
+  i += dt * err;
+  if (clamped) i = i.cwiseMax(-limit).cwiseMin(limit);
+}
+
+struct ForceG {
+  Vec6 kfp, kfi, kfd, lim;
+  bool clamped;
+};
+
+ForceG force_gains(const py::object& g) {
+  return ForceG{g.attr("kfp").cast<Vec6>(), g.attr("kfi").cast<Vec6>(), g.attr("kfd").cast<Vec6>(),
+                g.attr("fi_limit").cast<Vec6>(), g.attr("clamped").cast<bool>()};
+}
+
+struct ImpG {
+  Mat6 Linv;
+  Vec6 Linv_d, B, K;
+  bool diagonal;
+  Vec6 times(const Vec6& v) const { return diagonal ? Vec6(Linv_d.cwiseProduct(v)) : Vec6(Linv * v); }
+};
+
+ImpG impedance_gains(const py::object& g) {
+  ImpG o;
+  o.diagonal = g.attr("diagonal").cast<bool>();
+  if (o.diagonal) o.Linv_d = g.attr("Lambda_inv").cast<Vec6>();
+  else o.Linv = g.attr("Lambda_inv").cast<RMat6>();
+  o.B = g.attr("B").cast<Vec6>();
+  o.K = g.attr("K").cast<Vec6>();
+  return o;
+}
+
+struct PIDG {
+  Vec kp, kd, ki, lim;
+  bool clamped, has_i;
+};
+
+PIDG pid_gains(const py::object& g) {
+  PIDG o{g.attr("kp").cast<Vec>(), g.attr("kd").cast<Vec>(), g.attr("ki").cast<Vec>(), g.attr("i_limit").cast<Vec>(),
+         g.attr("clamped").cast<bool>(), false};
+  o.has_i = (o.ki.array() > 0).any();
+  return o;
+}
+
+// The task-space options every task-space kernel shares.
+struct TaskOpts {
+  bool rotvec;
+  double switch_below, dt;
+};
+
+TaskOpts task_opts(bool rotvec, double switch_below, double dt) { return TaskOpts{rotvec, switch_below, dt}; }
+
+// tau = M J^-1 (w - J_dot qd) + h  (eqs. 3.5, 3.11, 3.16)
+inline Vec tau_from_accel(Terms& T, const Vec6& w, const Vec& h) {
+  const Vec6 y = T.solve_J(w - T.Jdqd);
+  Vec tau = h;
+  tau.noalias() += T.M.selfadjointView<Eigen::Upper>() * Vec(y);
+  return tau;
+}
+
+}  // namespace
+
+// A reference as the kernels read it (the arrays of control.base.Reference).
+struct Ref {
+  Vec3 p;
+  Mat3 R;
+  Vec6 v, a, f_d, S;
+};
+
+static Ref read_ref(const Eigen::Ref<const Vec3>& p, const CRefR3& R, const Eigen::Ref<const Vec6>& v,
+                    const Eigen::Ref<const Vec6>& a, const Eigen::Ref<const Vec6>& f_d) {
+  Ref r;
+  r.p = p;
+  r.R = R;
+  r.v = v;
+  r.a = a;
+  r.f_d = f_d;
+  return r;
+}
+
+// ---------------------------------------------------------------------------- the control laws
+class Parallel {  // eqs. 3.12-3.16
+ public:
+  Parallel(py::object gains, bool rotvec, double switch_below, double dt)
+      : gi_(impedance_gains(gains.attr("impedance"))), gf_(force_gains(gains.attr("force"))),
+        o_(task_opts(rotvec, switch_below, dt)) {}
+  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC, RefV i_f) const {
+    Vec6 e;
+    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = r.v - T.V;
+    const CFrame C(R_WC);
+    const Vec6 w_x = gi_.times(gi_.B.cwiseProduct(C.toC(ed)) + gi_.K.cwiseProduct(C.toC(e)));  // eq. 3.13
+    const Vec6 fd = C.toC(r.f_d);
+    const Vec6 ef = fd - C.toC(f_e);
+    integrate(i_f, o_.dt, ef, gf_.lim, gf_.clamped);
+    const Vec6 w_f = gi_.times(fd + gf_.kfp.cwiseProduct(ef) + gf_.kfi.cwiseProduct(Vec6(i_f)) -
+                               gf_.kfd.cwiseProduct(C.toC(T.V)));  // eq. 3.14, -K_fD xd
+    const Vec6 w = r.a + C.toW(w_x + w_f);                        // eq. 3.15
+    return py::cast(tau_from_accel(T, w, comp.torque(T, f_e)));    // eq. 3.16
+  }
+
+ private:
+  ImpG gi_;
+  ForceG gf_;
+  TaskOpts o_;
+};
+
+class Impedance {  // eq. 3.11
+ public:
+  Impedance(py::object gains, bool rotvec, double switch_below, double dt)
+      : g_(impedance_gains(gains)), o_(task_opts(rotvec, switch_below, dt)) {}
+  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC) const {
+    Vec6 e;
+    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = r.v - T.V;
+    const CFrame C(R_WC);
+    const Vec6 fC = g_.B.cwiseProduct(C.toC(ed)) + g_.K.cwiseProduct(C.toC(e)) - C.toC(f_e);
+    const Vec6 w = r.a + C.toW(g_.times(fC));
+    return py::cast(tau_from_accel(T, w, comp.torque(T, f_e)));
+  }
+
+ private:
+  ImpG g_;
+  TaskOpts o_;
+};
+
+class Hybrid {  // eqs. 3.4-3.6
+ public:
+  Hybrid(py::object gains, bool jdot_selected, bool rotvec, double switch_below, double dt)
+      : kp_(gains.attr("motion").attr("kp").cast<Vec6>()), kd_(gains.attr("motion").attr("kd").cast<Vec6>()),
+        gf_(force_gains(gains.attr("force"))), jdot_selected_(jdot_selected),
+        o_(task_opts(rotvec, switch_below, dt)) {}
+  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& S, const Vec6& f_e, const py::object& R_WC,
+                  RefV i_f) const {
+    Vec6 e;
+    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = r.v - T.V;
+    const CFrame C(R_WC);
+    const Vec6 nS = Vec6::Ones() - S;
+    const Vec6 uC = C.toC(r.a) + kp_.cwiseProduct(C.toC(e)) + kd_.cwiseProduct(C.toC(ed));  // eq. 3.5
+    Vec6 y;
+    if (jdot_selected_) y = T.solve_J(C.toW(S.cwiseProduct(uC - C.toC(T.Jdqd))));
+    else y = T.solve_J(C.toW(S.cwiseProduct(uC)) - T.Jdqd);
+    const Vec6 fd = C.toC(r.f_d);
+    const Vec6 ef = fd - C.toC(f_e);
+    integrate(i_f, o_.dt, nS.cwiseProduct(ef), gf_.lim, gf_.clamped);  // eq. 3.6
+    const Vec6 F = nS.cwiseProduct(fd + gf_.kfp.cwiseProduct(ef) + gf_.kfi.cwiseProduct(Vec6(i_f)) -
+                                   gf_.kfd.cwiseProduct(C.toC(T.V)));
+    Vec h = comp.torque(T, f_e);
+    h.noalias() += T.J.transpose() * C.toW(F);
+    h.noalias() += T.M.selfadjointView<Eigen::Upper>() * Vec(y);
+    return py::cast(h);
+  }
+
+ private:
+  Vec6 kp_, kd_;
+  ForceG gf_;
+  bool jdot_selected_;
+  TaskOpts o_;
+};
+
+class Force {  // eq. 3.3
+ public:
+  Force(py::object gains, double dt) : g_(force_gains(gains)), dt_(dt) {}
+  py::object step(Terms& T, const Comp& comp, const Vec6& f_d, const Vec6& f_e, const py::object& R_WC,
+                  RefV i_f) const {
+    const CFrame C(R_WC);
+    const Vec6 fd = C.toC(f_d);
+    const Vec6 ef = fd - C.toC(f_e);
+    integrate(i_f, dt_, ef, g_.lim, g_.clamped);
+    const Vec6 F = fd + g_.kfp.cwiseProduct(ef) + g_.kfi.cwiseProduct(Vec6(i_f)) - g_.kfd.cwiseProduct(C.toC(T.V));
+    Vec tau = comp.torque(T, f_e);
+    tau.noalias() += T.J.transpose() * C.toW(F);
+    return py::cast(tau);
+  }
+
+ private:
+  ForceG g_;
+  double dt_;
+};
+
+class TaskPD {  // task PID (eq. 3.2, through J^T) and task computed torque (Fig. 3.6 with the inverse model)
+ public:
+  TaskPD(py::object gains, bool computed_torque, bool rotvec, double switch_below, double dt)
+      : g_(pid_gains(gains)), ct_(computed_torque), o_(task_opts(rotvec, switch_below, dt)) {}
+  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC, RefV i_x) const {
+    Vec6 e;
+    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = r.v - T.V;
+    const CFrame C(R_WC);
+    if (!ct_) {  // eq. 3.2: tau = J^T [K_P e + K_D ed + K_I int e] + h_hat
+      const Vec6 eC = C.toC(e), edC = C.toC(ed);
+      integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
+      const Vec6 F = C.toW(g_.kp.cwiseProduct(eC) + g_.kd.cwiseProduct(edC) + g_.ki.cwiseProduct(Vec(i_x)));
+      Vec tau = comp.torque(T, f_e);
+      tau.noalias() += T.J.transpose() * F;
+      return py::cast(tau);
+    }
+    Vec6 u;
+    if (!C.on) {
+      u = r.a + g_.kd.cwiseProduct(ed) + g_.kp.cwiseProduct(e);
+      if (g_.has_i) {
+        integrate(i_x, o_.dt, e, g_.lim, g_.clamped);
+        u += g_.ki.cwiseProduct(Vec(i_x));
+      }
+    } else {
+      const Vec6 eC = C.toC(e);
+      Vec6 uC = g_.kd.cwiseProduct(C.toC(ed)) + g_.kp.cwiseProduct(eC);
+      if (g_.has_i) {
+        integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
+        uC += g_.ki.cwiseProduct(Vec(i_x));
+      }
+      u = r.a + C.toW(uC);
+    }
+    return py::cast(tau_from_accel(T, u, comp.torque(T, f_e)));
+  }
+
+ private:
+  PIDG g_;
+  bool ct_;
+  TaskOpts o_;
+};
+
+class JointPD {  // joint PID (eq. 3.1) and joint computed torque (Fig. 3.4)
+ public:
+  JointPD(py::object gains, bool computed_torque, double dt) : g_(pid_gains(gains)), ct_(computed_torque), dt_(dt) {}
+  // T and comp may be None (the bare eq. 3.1)
+  Vec step(Terms* T, const Comp* comp, const CRefV& q, const CRefV& qd, const Vec6& f_e, const CRefV& q_d,
+           const CRefV& qd_d, const CRefV& qdd_d, RefV i_q) const {
+    const Vec e = q_d - q;
+    integrate(i_q, dt_, e, g_.lim, g_.clamped);
+    if (ct_) {  // M [qdd_d + K_D (qd_d - qd) + K_P e + K_I int e] + h_hat
+      const Vec u = qdd_d + g_.kd.cwiseProduct(qd_d - qd) + g_.kp.cwiseProduct(e) + g_.ki.cwiseProduct(Vec(i_q));
+      Vec tau = comp->torque(*T, f_e);
+      tau.noalias() += T->M.selfadjointView<Eigen::Upper>() * u;
+      return tau;
+    }
+    Vec tau = g_.kp.cwiseProduct(e) + g_.kd.cwiseProduct(qd_d - qd) + g_.ki.cwiseProduct(Vec(i_q));
+    if (T != nullptr) tau += comp->torque(*T, f_e);
+    return tau;
+  }
+
+ private:
+  PIDG g_;
+  bool ct_;
+  double dt_;
+};
+
+// ---------------------------------------------------------------------------- bindings
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "The compiled control cycle of compliant.control (see native/control.cpp).";
+  using V3 = Eigen::Ref<const Vec3>;
+  using V6 = Eigen::Ref<const Vec6>;
+
+  py::class_<Terms>(m, "Terms", py::dynamic_attr())
+      .def(py::init<const py::list&, const py::list&, CRefV, const Vec3&, int, int, double, double, py::dict,
+                    py::object, py::object>())
+      .def("_update",
+           [](Terms& T, const CRefV& q, const CRefV& qd, py::object f_e) {
+             if (f_e.is_none()) {
+               T.update(q, qd, nullptr);
+             } else {
+               const Vec6 f = f_e.cast<V6>();
+               T.update(q, qd, &f);
+             }
+           })
+      .def("solve_J", [](Terms& T, const V6& b) { return Vec6(T.solve_J(b)); })
+      .def("M_times",
+           [](const Terms& T, const CRefV& y, py::object add) {
+             Vec out = T.M_times(y);
+             if (!add.is_none()) out += add.cast<CRefV>();
+             return out;
+           },
+           py::arg("y"), py::arg("add") = py::none())
+      .def("_frame_pose", &Terms::frame_pose)
+      .def_readonly("singular", &Terms::singular)
+      .def_property_readonly("n", &Terms::n);
+
+  py::class_<Comp>(m, "Comp")
+      .def(py::init<bool, bool, bool, py::object, py::object, int>())
+      .def("torque", [](const Comp& c, const Terms& T, const V6& f_e) { return c.torque(T, f_e); });
+
+  py::class_<Parallel>(m, "Parallel")
+      .def(py::init<py::object, bool, double, double>())
+      .def("step", [](const Parallel& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
+                      const V6& a, const V6& f_d, const V6& f_e, py::object R_WC, RefV i_f) {
+        return k.step(T, c, read_ref(p, R, v, a, f_d), f_e, R_WC, i_f);
+      });
+  py::class_<Impedance>(m, "Impedance")
+      .def(py::init<py::object, bool, double, double>())
+      .def("step", [](const Impedance& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
+                      const V6& a, const V6& f_e, py::object R_WC) {
+        return k.step(T, c, read_ref(p, R, v, a, Vec6::Zero()), f_e, R_WC);
+      });
+  py::class_<Hybrid>(m, "Hybrid")
+      .def(py::init<py::object, bool, bool, double, double>())
+      .def("step", [](const Hybrid& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v, const V6& a,
+                      const V6& f_d, const V6& S, const V6& f_e, py::object R_WC, RefV i_f) {
+        return k.step(T, c, read_ref(p, R, v, a, f_d), S, f_e, R_WC, i_f);
+      });
+  py::class_<Force>(m, "Force")
+      .def(py::init<py::object, double>())
+      .def("step", [](const Force& k, Terms& T, const Comp& c, const V6& f_d, const V6& f_e, py::object R_WC,
+                      RefV i_f) { return k.step(T, c, f_d, f_e, R_WC, i_f); });
+  py::class_<TaskPD>(m, "TaskPD")
+      .def(py::init<py::object, bool, bool, double, double>())
+      .def("step", [](const TaskPD& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
+                      const V6& a, const V6& f_e, py::object R_WC, RefV i_x) {
+        return k.step(T, c, read_ref(p, R, v, a, Vec6::Zero()), f_e, R_WC, i_x);
+      });
+  py::class_<JointPD>(m, "JointPD")
+      .def(py::init<py::object, bool, double>())
+      .def("step", [](const JointPD& k, Terms* T, const Comp* c, const CRefV& q, const CRefV& qd, const V6& f_e,
+                      const CRefV& q_d, const CRefV& qd_d, const CRefV& qdd_d,
+                      RefV i_q) { return k.step(T, c, q, qd, f_e, q_d, qd_d, qdd_d, i_q); },
+           py::arg("terms").none(true), py::arg("comp").none(true), py::arg("q"), py::arg("qd"), py::arg("f_e"),
+           py::arg("q_d"), py::arg("qd_d"), py::arg("qdd_d"), py::arg("i_q"));
+}

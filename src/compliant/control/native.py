@@ -1,0 +1,217 @@
+"""The compiled backend of the control cycle (`compliant._native`, built from native/control.cpp).
+
+One control step in Python costs 20-35 us, of which the Pinocchio work is
+about 4.5 us; the rest is the interpreter handling small NumPy arrays. The
+extension runs the same cycle in C++ (Pinocchio's C++ templates, Eigen
+fixed-size types): `NativeModelTerms` is a drop-in `ModelTerms` / `JointTerms`
+and each controller has a kernel for its law. The Python code stays the
+reference: the kernels are tested equal to it (tests/test_native.py), and a
+controller takes the Python path whenever a kernel does not cover its case:
+
+* a compensation term given as an arbitrary callable (friction or balancer),
+* an Euler set other than XYZ, or the XYZ set near its gimbal lock (the
+  Python step switches sets and the next cycles return to the kernel),
+* a joint type other than revolute or prismatic (aligned or not),
+* `m.terms` given as a Python `ModelTerms`.
+
+Backends: ``backend="auto"`` (the default: compiled when the extension is
+built, else Python), ``"compiled"`` (ConfigError if it is not built) and
+``"python"``. `AVAILABLE` says whether the extension imported, `WHY_NOT`
+why not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+
+try:
+    from .. import _native
+except ImportError as e:  # built with setuptools' optional extension: no compiler, no extension
+    _native = None
+    WHY_NOT = f"compliant._native is not built ({e}); reinstall with a C++17 compiler to get it"
+else:
+    WHY_NOT = ""
+
+AVAILABLE = _native is not None
+BACKENDS = ("auto", "compiled", "python")
+
+
+def use_compiled(backend: str) -> bool:
+    """True if `backend` asks for (and can have) the compiled path."""
+    if backend not in BACKENDS:
+        raise ConfigError(f"control backend {backend!r} is not valid; valid: {', '.join(BACKENDS)}")
+    if backend == "compiled" and not AVAILABLE:
+        raise ConfigError(f"control backend 'compiled' requested but {WHY_NOT}")
+    return backend != "python" and AVAILABLE
+
+
+# ---------------------------------------------------------------------------- the model, handed over
+_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+           "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+
+
+def model_spec(model):
+    """(joints, frames, armature, gravity) of a `pin.Model`, as `_native.Terms` builds it.
+
+    Frames are all of the model's frames but the universe, in order, so the
+    frame index k of the spec is the Pinocchio frame id k + 1.
+    """
+    joints = []
+    for i in range(1, model.njoints):
+        jm = model.joints[i]
+        kind = jm.shortname()
+        if kind not in _JOINTS:
+            raise ConfigError(f"compiled control: joint {model.names[i]!r} is a {kind}; supported: {sorted(_JOINTS)}")
+        axis = np.asarray(getattr(jm, "axis", np.zeros(3)), float).reshape(3)
+        I = model.inertias[i]
+        joints.append((kind, axis, int(model.parents[i]), model.jointPlacements[i].homogeneous, float(I.mass),
+                       np.asarray(I.lever, float), np.asarray(I.inertia, float)))
+    frames = [(f.name, int(f.parentJoint), f.placement.homogeneous) for f in list(model.frames)[1:]]
+    return joints, frames, np.asarray(model.armature, float), np.asarray(model.gravity.linear, float)
+
+
+def _spring(robot):
+    """(free length, Horner coefficients, clamp force, clamp length, robot) of the spring tool (eq. 2.27)."""
+    from ..robots import tools  # noqa: PLC0415
+
+    p1, p2, p3, p4, p5, p6 = tools.SPRING_POLY
+    c = [-p6, p5, -p4, p3, -p2, p1]  # tools._poly_length, innermost last
+    return (tools.SPRING_FREE_LENGTH, c, tools.SPRING_CLAMP_FORCE, tools.spring_length(tools.SPRING_CLAMP_FORCE), robot)
+
+
+MODES = {"task": 0, "joint": 1, "gravity": 2}
+
+
+def _native_base():
+    return _native.Terms if AVAILABLE else object
+
+
+class NativeModelTerms(_native_base()):
+    """`ModelTerms` (mode "task"), `JointTerms` ("joint") or gravity only ("gravity"), compiled.
+
+    Same attributes (M, h, g, J, Jdqd, p, R, V, q, qd, singular) and methods
+    (update, solve_J, M_times), plus `frame_pose(name)`. The arrays are
+    overwritten in place by each `update`; copy what you keep.
+    """
+
+    def __init__(self, robot, frame: str = "tip", spring_tool: bool | None = None, sing_tol: float = 1e-5,
+                 dls_damping: float = 1e-2, mode: str = "task"):
+        from .terms import check_terms_options  # noqa: PLC0415
+
+        if not AVAILABLE:
+            raise ConfigError(WHY_NOT)
+        if mode not in MODES:
+            raise ConfigError(f"terms mode {mode!r} is not valid; valid: {', '.join(MODES)}")
+        spring_tool = check_terms_options(robot, frame, spring_tool, sing_tol, dls_damping)
+        n = robot.n
+        out = {"M": np.zeros((n, n), order="F"), "h": np.zeros(n), "g": np.zeros(n), "q": np.zeros(n),
+               "qd": np.zeros(n), "J": np.zeros((6, n), order="F"), "Jdqd": np.zeros(6), "V": np.zeros(6),
+               "p": np.zeros(3), "R": np.eye(3, order="F")}
+        joints, frames, armature, gravity = model_spec(robot.model)
+        names = [f[0] for f in frames]
+        tip = robot._tip_translation if "tip" in robot.frame_ids else None
+        super().__init__(joints, frames, armature, gravity, MODES[mode], names.index(frame), float(sing_tol),
+                         float(dls_damping), out, tip, _spring(robot) if spring_tool and mode == "task" else None)
+        for k, v in out.items():
+            setattr(self, k, v)
+        self.robot = robot
+        self.frame = frame
+        self.mode = mode
+        self.spring_tool = bool(spring_tool) and mode == "task"
+        self._frame_k = {name: k for k, name in enumerate(names)}
+        z = np.zeros(n)
+        self.update(z, z, np.zeros(6) if mode == "task" else None)
+
+    def update(self, q, qd, f_e=None) -> "NativeModelTerms":
+        """Recompute every term at (q, qd); `f_e` (6,) sets the spring-tool length if enabled."""
+        self._update(q, qd, f_e)
+        return self
+
+    def frame_pose(self, name: str) -> np.ndarray:
+        """(4, 4) pose in W of a frame of the robot at the last update (task mode)."""
+        if self.mode != "task":
+            raise ConfigError(f"frame_pose needs terms in mode 'task', these are {self.mode!r}")
+        try:
+            k = self._frame_k[name]
+        except KeyError:
+            raise ConfigError(f"unknown frame {name!r}; valid frames: {sorted(self._frame_k)}") from None
+        return self._frame_pose(k)
+
+
+def native_comp(comp, terms_mode: str = "task"):
+    """The compiled twin of a `Compensation`, or None if one of its terms is an arbitrary callable."""
+    from .compensation import FastSmoothFriction  # noqa: PLC0415
+
+    if not AVAILABLE:
+        return None
+    fr = comp._friction
+    if fr is None:
+        friction = None
+    elif isinstance(fr, FastSmoothFriction):
+        n = comp.n
+        friction = (fr.Fc, fr.dF, fr.inv_vs, np.broadcast_to(np.asarray(fr.delta, float), (n,)).copy(), fr.Fv,
+                    fr.c56, fr.inv_smooth)
+    else:
+        return None
+    if comp.balancer is None:
+        balancer = None
+    elif comp._bal_joint is not None and hasattr(comp.balancer, "params"):
+        p = comp.balancer.params
+        balancer = (comp._bal_joint, p.a, p.b, p.theta0, p.k, p.F0, p.L0)
+    else:
+        return None
+    if comp.contact and terms_mode != "task":
+        return None
+    return _native.Comp(comp.gravity, comp.coriolis, comp.contact, friction, balancer, comp.n)
+
+
+def terms_mode_for(comp) -> str:
+    """The cheapest terms mode that holds what `comp` needs (joint-space controllers)."""
+    if comp.contact:
+        return "task"
+    if comp.coriolis:
+        return "joint"
+    return "gravity"
+
+
+def kernel(name: str, *args):
+    """A law kernel of the extension (`Parallel`, `Hybrid`, ...), or None without the extension."""
+    return getattr(_native, name)(*args) if AVAILABLE else None
+
+
+class JointKernel:
+    """The compiled step of `JointPID` / `JointComputedTorque` (eq. 3.1, Fig. 3.4), or a no-op without it.
+
+    `step(T, m, r, state)` returns the torque, or None when this cycle must
+    take the Python path (Python terms given in `m.terms`, terms of a mode
+    that lacks what h_hat needs, a compensation term the kernel cannot hold).
+    """
+
+    _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity")}
+
+    def __init__(self, comp, computed_torque: bool, period_s: float, backend: str, mode: str | None):
+        self.ct = bool(computed_torque)
+        self.period_s = period_s
+        self.on = use_compiled(backend)
+        self.ncomp = native_comp(comp, mode) if (self.on and comp is not None) else None
+        if comp is not None and self.ncomp is None:
+            self.on = False
+        self.modes = self._NEEDS[mode] if mode else None
+        self.k = None
+
+    def set_gains(self, gains) -> None:
+        self.k = _native.JointPD(gains, self.ct, self.period_s) if self.on else None
+
+    def step(self, T, m, r, state):
+        k = self.k
+        if k is None:
+            return None
+        if T is None:
+            if self.modes is not None:
+                return None
+        elif type(T) is not NativeModelTerms or T.mode not in self.modes:
+            return None
+        state.k += 1
+        return k.step(T, self.ncomp, m.q, m.qd, m.f_e, r.q, r.qd, r.qdd, state.i_q)
