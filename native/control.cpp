@@ -10,7 +10,8 @@
 // What is here and what is not:
 //   * Terms     : ModelTerms (mode "task": computeAllTerms + tip frame),
 //                 JointTerms (mode "joint": crba + nonLinearEffects + gravity),
-//                 gravity only (mode "gravity"). The spring tool's d_e(f)
+//                 gravity only (mode "gravity"), and mode "pose" (kinematics,
+//                 joint Jacobians, tip pose, J and gravity: task PID). The spring tool's d_e(f)
 //                 (corrected eq. 2.27) from coefficients handed over by Python.
 //   * Comp      : h_hat of compensation.py: gravity, Coriolis, +J^T f_e, the
 //                 smooth friction model (tanh), the joint-2 balancer.
@@ -72,6 +73,102 @@ inline double wrap(double a) {
   return x - kPi;
 }
 
+// ---- fast reads of the hot loop's NumPy arrays (no conversion, no new objects): a controller step
+// reads ~12 small arrays, and pybind11's Eigen::Ref caster costs ~0.25 us each.
+PyObject* name(const char* s) { return PyUnicode_InternFromString(s); }
+
+struct Names {
+  PyObject *q, *qd, *f_e, *p, *R, *v, *a, *f_d, *S, *R_WC, *qdd, *i_q, *i_x, *i_f, *euler_seq, *k;
+  Names()
+      : q(name("q")), qd(name("qd")), f_e(name("f_e")), p(name("p")), R(name("R")), v(name("v")), a(name("a")),
+        f_d(name("f_d")), S(name("S")), R_WC(name("R_WC")), qdd(name("qdd")), i_q(name("i_q")), i_x(name("i_x")),
+        i_f(name("i_f")), euler_seq(name("euler_seq")), k(name("k")) {}
+};
+const Names& N() {
+  static const Names n;
+  return n;
+}
+
+// obj.<attr>, a new reference (error if absent)
+py::object get(py::handle obj, PyObject* attr) {
+  PyObject* o = PyObject_GetAttr(obj.ptr(), attr);
+  if (o == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::object>(o);
+}
+
+// The float64 array behind h, checked: nd dimensions (d0,) or (d0, d1); C-contiguous if `contiguous`.
+const py::detail::PyArray_Proxy* array_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, bool contiguous,
+                                          bool write, PyObject* what) {
+  const auto& api = py::detail::npy_api::get();
+  if (!api.PyArray_Check_(h.ptr())) {
+    throw py::type_error(std::string("compiled control: ") + py::str(what).cast<std::string>() + " must be a NumPy array");
+  }
+  const auto* a = py::detail::array_proxy(h.ptr());
+  const auto* d = py::detail::array_descriptor_proxy(a->descr);
+  const bool ok = d->type_num == py::detail::npy_api::NPY_DOUBLE_ && d->byteorder != '>' && a->nd == nd &&
+                  a->dimensions[0] == d0 && (nd == 1 || a->dimensions[1] == d1) &&
+                  (!contiguous || (a->flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_)) &&
+                  (!write || (a->flags & py::detail::npy_api::NPY_ARRAY_WRITEABLE_));
+  if (!ok) {
+    throw py::value_error(std::string("compiled control: ") + py::str(what).cast<std::string>() +
+                          " must be a float64 array of shape (" + std::to_string(d0) +
+                          (nd == 2 ? ", " + std::to_string(d1) : std::string()) + ")" +
+                          (write ? ", contiguous and writeable" : ""));
+  }
+  return a;
+}
+
+double* data_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, bool write, PyObject* what) {
+  return reinterpret_cast<double*>(array_of(h, nd, d0, d1, true, write, what)->data);
+}
+
+// element (i, j) of a 1-D or 2-D float64 array of any strides
+inline double at(const py::detail::PyArray_Proxy* a, py::ssize_t i, py::ssize_t j = 0) {
+  const char* p = a->data + i * a->strides[0] + (a->nd == 2 ? j * a->strides[1] : 0);
+  return *reinterpret_cast<const double*>(p);
+}
+
+// obj.<attr> as a fixed-size vector / a 3x3 (copied: the arrays may change under us next cycle)
+template <int K>
+Eigen::Matrix<double, K, 1> vec(py::handle obj, PyObject* attr) {
+  py::object o = get(obj, attr);
+  const auto* a = array_of(o, 1, K, 0, false, false, attr);
+  Eigen::Matrix<double, K, 1> v;
+  for (int i = 0; i < K; ++i) v[i] = at(a, i);
+  return v;
+}
+Vec vecn(py::handle obj, PyObject* attr, Eigen::Index n) {
+  py::object o = get(obj, attr);
+  const auto* a = array_of(o, 1, n, 0, false, false, attr);
+  Vec v(n);
+  for (Eigen::Index i = 0; i < n; ++i) v[i] = at(a, i);
+  return v;
+}
+Mat3 mat3_of(py::handle o, PyObject* attr) {
+  const auto* a = array_of(o, 2, 3, 3, false, false, attr);
+  Mat3 R;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) R(i, j) = at(a, i, j);
+  return R;
+}
+Mat3 mat3(py::handle obj, PyObject* attr) { return mat3_of(get(obj, attr), attr); }
+// a writeable integrator of the controller state, in place
+Eigen::Map<Vec> state_vec(py::handle state, PyObject* attr, Eigen::Index n) {
+  py::object o = get(state, attr);  // the state object keeps the array alive
+  return Eigen::Map<Vec>(data_of(o, 1, n, 0, true, attr), n);
+}
+bool seq_is_xyz(py::handle state) {
+  py::object s = get(state, N().euler_seq);
+  return PyUnicode_Check(s.ptr()) && PyUnicode_CompareWithASCIIString(s.ptr(), "XYZ") == 0;
+}
+void count_step(py::handle state) {
+  py::object k = get(state, N().k);
+  const long v = PyLong_AsLong(k.ptr());
+  if (v == -1 && PyErr_Occurred()) throw py::error_already_set();
+  py::object nk = py::reinterpret_steal<py::object>(PyLong_FromLong(v + 1));
+  if (PyObject_SetAttr(state.ptr(), N().k, nk.ptr()) != 0) throw py::error_already_set();
+}
+
 // A NumPy float64 array's buffer, checked for shape and memory order.
 double* buffer(py::array& a, std::initializer_list<py::ssize_t> shape, bool fortran, const char* name) {
   if (!py::isinstance<py::array_t<double>>(a)) throw std::invalid_argument(std::string(name) + ": float64 array needed");
@@ -108,7 +205,7 @@ struct Spring {
 // ---------------------------------------------------------------------------- Terms
 class Terms {
  public:
-  enum Mode { TASK = 0, JOINT = 1, GRAVITY = 2 };
+  enum Mode { TASK = 0, JOINT = 1, GRAVITY = 2, POSE = 3 };
 
   // joints: list of (kind, axis (3,), parent, placement (4, 4), mass, lever (3,), inertia (3, 3))
   // frames: list of (name, parent joint, placement (4, 4)); the controlled frame is frames[frame_index]
@@ -203,7 +300,12 @@ class Terms {
       g = pin::computeGeneralizedGravity(model_, data_, q);
       return;
     }
-    pin::computeAllTerms(model_, data_, q, qd);
+    if (mode_ == POSE) {  // kinematics, joint Jacobians and gravity only (task PID + gravity)
+      pin::computeJointJacobians(model_, data_, q);
+      g = pin::computeGeneralizedGravity(model_, data_, q);
+    } else {
+      pin::computeAllTerms(model_, data_, q, qd);
+    }
     if (spring_.on && f_e != nullptr) {
       const auto z = data_.oMi[n_].rotation().col(2);  // flange z axis in W
       const Vec6& f = *f_e;
@@ -219,11 +321,12 @@ class Terms {
     p = oMf.translation();
     R = oMf.rotation();
     pin::getFrameJacobian(model_, data_, fid_, pin::LOCAL_WORLD_ALIGNED, J);
+    V.noalias() = J * qd;
+    if (mode_ == POSE) return;  // M, h and J_dot qd stay zero
     Jdqd = pin::getFrameClassicalAcceleration(model_, data_, fid_, pin::LOCAL_WORLD_ALIGNED).toVector();
     M = data_.M;
     h = data_.nle;
     g = data_.g;
-    V.noalias() = J * qd;
   }
 
   // J^-1 b by LU; damped least squares when the smallest pivot is below sing_tol times the largest
@@ -379,7 +482,7 @@ struct CFrame {
   explicit CFrame(const py::object& R_WC) {
     if (!R_WC.is_none()) {
       on = true;
-      R = R_WC.cast<RMat3>();
+      R = mat3_of(R_WC, N().R_WC);
     }
   }
   Vec6 toC(const Vec6& v) const {
@@ -461,43 +564,55 @@ inline Vec tau_from_accel(Terms& T, const Vec6& w, const Vec& h) {
 
 }  // namespace
 
-// A reference as the kernels read it (the arrays of control.base.Reference).
-struct Ref {
+// ---------------------------------------------------------------------------- one cycle's inputs
+// Read from the Python objects of control.base: Measurement m (q, qd, f_e), Reference r, ControllerState.
+struct TaskIn {
   Vec3 p;
   Mat3 R;
-  Vec6 v, a, f_d, S;
+  Vec6 v, a, f_d, S, f_e;
+  CFrame C;
+  TaskIn(py::handle m, py::handle r, bool need_fd, bool need_S)
+      : p(vec<3>(r, N().p)), R(mat3(r, N().R)), v(vec<6>(r, N().v)), a(vec<6>(r, N().a)),
+        f_d(need_fd ? vec<6>(r, N().f_d) : Vec6::Zero()), S(need_S ? vec<6>(r, N().S) : Vec6::Ones()),
+        f_e(vec<6>(m, N().f_e)), C(get(r, N().R_WC)) {}
 };
 
-static Ref read_ref(const Eigen::Ref<const Vec3>& p, const CRefR3& R, const Eigen::Ref<const Vec6>& v,
-                    const Eigen::Ref<const Vec6>& a, const Eigen::Ref<const Vec6>& f_d) {
-  Ref r;
-  r.p = p;
-  r.R = R;
-  r.v = v;
-  r.a = a;
-  r.f_d = f_d;
-  return r;
+// Update T from m if asked (the controller's own terms), then check the orientation error can run here.
+bool prepare(Terms& T, py::handle m, py::handle state, bool update, const TaskOpts& o, bool pose) {
+  if (update) {
+    const Eigen::Index n = T.n();
+    const Vec q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
+    const Vec6 f = vec<6>(m, N().f_e);
+    T.update(q, qd, &f);
+  }
+  return !pose || o.rotvec || seq_is_xyz(state);
 }
 
 // ---------------------------------------------------------------------------- the control laws
-class Parallel {  // eqs. 3.12-3.16
+// Each run() returns the torque (n,), or None when the Python step must take this cycle (the terms
+// are updated either way). The Python twin of each law is named beside it.
+class Parallel {  // eqs. 3.12-3.16, control/parallel.py
  public:
   Parallel(py::object gains, bool rotvec, double switch_below, double dt)
       : gi_(impedance_gains(gains.attr("impedance"))), gf_(force_gains(gains.attr("force"))),
         o_(task_opts(rotvec, switch_below, dt)) {}
-  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC, RefV i_f) const {
+  py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    if (!prepare(T, m, st, update, o_, true)) return py::none();
+    const TaskIn in(m, r, true, false);
     Vec6 e;
-    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = r.v - T.V;
-    const CFrame C(R_WC);
+    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = in.v - T.V;
+    const CFrame& C = in.C;
+    auto i_f = state_vec(st, N().i_f, 6);
     const Vec6 w_x = gi_.times(gi_.B.cwiseProduct(C.toC(ed)) + gi_.K.cwiseProduct(C.toC(e)));  // eq. 3.13
-    const Vec6 fd = C.toC(r.f_d);
-    const Vec6 ef = fd - C.toC(f_e);
+    const Vec6 fd = C.toC(in.f_d);
+    const Vec6 ef = fd - C.toC(in.f_e);
     integrate(i_f, o_.dt, ef, gf_.lim, gf_.clamped);
     const Vec6 w_f = gi_.times(fd + gf_.kfp.cwiseProduct(ef) + gf_.kfi.cwiseProduct(Vec6(i_f)) -
                                gf_.kfd.cwiseProduct(C.toC(T.V)));  // eq. 3.14, -K_fD xd
-    const Vec6 w = r.a + C.toW(w_x + w_f);                        // eq. 3.15
-    return py::cast(tau_from_accel(T, w, comp.torque(T, f_e)));    // eq. 3.16
+    const Vec6 w = in.a + C.toW(w_x + w_f);                       // eq. 3.15
+    count_step(st);
+    return py::cast(tau_from_accel(T, w, comp.torque(T, in.f_e)));  // eq. 3.16
   }
 
  private:
@@ -506,18 +621,21 @@ class Parallel {  // eqs. 3.12-3.16
   TaskOpts o_;
 };
 
-class Impedance {  // eq. 3.11
+class Impedance {  // eq. 3.11, control/impedance.py
  public:
   Impedance(py::object gains, bool rotvec, double switch_below, double dt)
       : g_(impedance_gains(gains)), o_(task_opts(rotvec, switch_below, dt)) {}
-  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC) const {
+  py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    if (!prepare(T, m, st, update, o_, true)) return py::none();
+    const TaskIn in(m, r, false, false);
     Vec6 e;
-    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = r.v - T.V;
-    const CFrame C(R_WC);
-    const Vec6 fC = g_.B.cwiseProduct(C.toC(ed)) + g_.K.cwiseProduct(C.toC(e)) - C.toC(f_e);
-    const Vec6 w = r.a + C.toW(g_.times(fC));
-    return py::cast(tau_from_accel(T, w, comp.torque(T, f_e)));
+    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = in.v - T.V;
+    const CFrame& C = in.C;
+    const Vec6 fC = g_.B.cwiseProduct(C.toC(ed)) + g_.K.cwiseProduct(C.toC(e)) - C.toC(in.f_e);
+    const Vec6 w = in.a + C.toW(g_.times(fC));
+    count_step(st);
+    return py::cast(tau_from_accel(T, w, comp.torque(T, in.f_e)));
   }
 
  private:
@@ -525,31 +643,35 @@ class Impedance {  // eq. 3.11
   TaskOpts o_;
 };
 
-class Hybrid {  // eqs. 3.4-3.6
+class Hybrid {  // eqs. 3.4-3.6, control/hybrid.py
  public:
   Hybrid(py::object gains, bool jdot_selected, bool rotvec, double switch_below, double dt)
       : kp_(gains.attr("motion").attr("kp").cast<Vec6>()), kd_(gains.attr("motion").attr("kd").cast<Vec6>()),
         gf_(force_gains(gains.attr("force"))), jdot_selected_(jdot_selected),
         o_(task_opts(rotvec, switch_below, dt)) {}
-  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& S, const Vec6& f_e, const py::object& R_WC,
-                  RefV i_f) const {
+  py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    if (!prepare(T, m, st, update, o_, true)) return py::none();
+    const TaskIn in(m, r, true, true);
     Vec6 e;
-    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = r.v - T.V;
-    const CFrame C(R_WC);
+    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = in.v - T.V;
+    const CFrame& C = in.C;
+    const Vec6& S = in.S;
     const Vec6 nS = Vec6::Ones() - S;
-    const Vec6 uC = C.toC(r.a) + kp_.cwiseProduct(C.toC(e)) + kd_.cwiseProduct(C.toC(ed));  // eq. 3.5
+    auto i_f = state_vec(st, N().i_f, 6);
+    const Vec6 uC = C.toC(in.a) + kp_.cwiseProduct(C.toC(e)) + kd_.cwiseProduct(C.toC(ed));  // eq. 3.5
     Vec6 y;
     if (jdot_selected_) y = T.solve_J(C.toW(S.cwiseProduct(uC - C.toC(T.Jdqd))));
     else y = T.solve_J(C.toW(S.cwiseProduct(uC)) - T.Jdqd);
-    const Vec6 fd = C.toC(r.f_d);
-    const Vec6 ef = fd - C.toC(f_e);
+    const Vec6 fd = C.toC(in.f_d);
+    const Vec6 ef = fd - C.toC(in.f_e);
     integrate(i_f, o_.dt, nS.cwiseProduct(ef), gf_.lim, gf_.clamped);  // eq. 3.6
     const Vec6 F = nS.cwiseProduct(fd + gf_.kfp.cwiseProduct(ef) + gf_.kfi.cwiseProduct(Vec6(i_f)) -
                                    gf_.kfd.cwiseProduct(C.toC(T.V)));
-    Vec h = comp.torque(T, f_e);
+    Vec h = comp.torque(T, in.f_e);
     h.noalias() += T.J.transpose() * C.toW(F);
     h.noalias() += T.M.selfadjointView<Eigen::Upper>() * Vec(y);
+    count_step(st);
     return py::cast(h);
   }
 
@@ -560,46 +682,54 @@ class Hybrid {  // eqs. 3.4-3.6
   TaskOpts o_;
 };
 
-class Force {  // eq. 3.3
+class Force {  // eq. 3.3, control/force.py
  public:
-  Force(py::object gains, double dt) : g_(force_gains(gains)), dt_(dt) {}
-  py::object step(Terms& T, const Comp& comp, const Vec6& f_d, const Vec6& f_e, const py::object& R_WC,
-                  RefV i_f) const {
-    const CFrame C(R_WC);
+  Force(py::object gains, double dt) : g_(force_gains(gains)), o_(task_opts(false, 0.0, dt)) {}
+  py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    prepare(T, m, st, update, o_, false);
+    const Vec6 f_d = vec<6>(r, N().f_d), f_e = vec<6>(m, N().f_e);
+    const CFrame C(get(r, N().R_WC));
+    auto i_f = state_vec(st, N().i_f, 6);
     const Vec6 fd = C.toC(f_d);
     const Vec6 ef = fd - C.toC(f_e);
-    integrate(i_f, dt_, ef, g_.lim, g_.clamped);
+    integrate(i_f, o_.dt, ef, g_.lim, g_.clamped);
     const Vec6 F = fd + g_.kfp.cwiseProduct(ef) + g_.kfi.cwiseProduct(Vec6(i_f)) - g_.kfd.cwiseProduct(C.toC(T.V));
     Vec tau = comp.torque(T, f_e);
     tau.noalias() += T.J.transpose() * C.toW(F);
+    count_step(st);
     return py::cast(tau);
   }
 
  private:
   ForceG g_;
-  double dt_;
+  TaskOpts o_;
 };
 
-class TaskPD {  // task PID (eq. 3.2, through J^T) and task computed torque (Fig. 3.6 with the inverse model)
+// task PID (eq. 3.2 through J^T, control/task_pid.py) and task computed torque (control/computed_torque.py)
+class TaskPD {
  public:
   TaskPD(py::object gains, bool computed_torque, bool rotvec, double switch_below, double dt)
       : g_(pid_gains(gains)), ct_(computed_torque), o_(task_opts(rotvec, switch_below, dt)) {}
-  py::object step(Terms& T, const Comp& comp, const Ref& r, const Vec6& f_e, const py::object& R_WC, RefV i_x) const {
+  py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    if (!prepare(T, m, st, update, o_, true)) return py::none();
+    const TaskIn in(m, r, false, false);
     Vec6 e;
-    if (!pose_error(r.p, r.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = r.v - T.V;
-    const CFrame C(R_WC);
-    if (!ct_) {  // eq. 3.2: tau = J^T [K_P e + K_D ed + K_I int e] + h_hat
+    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
+    const Vec6 ed = in.v - T.V;
+    const CFrame& C = in.C;
+    auto i_x = state_vec(st, N().i_x, 6);
+    if (!ct_) {  // tau = J^T [K_P e + K_D ed + K_I int e] + h_hat
       const Vec6 eC = C.toC(e), edC = C.toC(ed);
       integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
       const Vec6 F = C.toW(g_.kp.cwiseProduct(eC) + g_.kd.cwiseProduct(edC) + g_.ki.cwiseProduct(Vec(i_x)));
-      Vec tau = comp.torque(T, f_e);
+      Vec tau = comp.torque(T, in.f_e);
       tau.noalias() += T.J.transpose() * F;
+      count_step(st);
       return py::cast(tau);
     }
     Vec6 u;
     if (!C.on) {
-      u = r.a + g_.kd.cwiseProduct(ed) + g_.kp.cwiseProduct(e);
+      u = in.a + g_.kd.cwiseProduct(ed) + g_.kp.cwiseProduct(e);
       if (g_.has_i) {
         integrate(i_x, o_.dt, e, g_.lim, g_.clamped);
         u += g_.ki.cwiseProduct(Vec(i_x));
@@ -611,9 +741,10 @@ class TaskPD {  // task PID (eq. 3.2, through J^T) and task computed torque (Fig
         integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
         uC += g_.ki.cwiseProduct(Vec(i_x));
       }
-      u = r.a + C.toW(uC);
+      u = in.a + C.toW(uC);
     }
-    return py::cast(tau_from_accel(T, u, comp.torque(T, f_e)));
+    count_step(st);
+    return py::cast(tau_from_accel(T, u, comp.torque(T, in.f_e)));
   }
 
  private:
@@ -622,15 +753,23 @@ class TaskPD {  // task PID (eq. 3.2, through J^T) and task computed torque (Fig
   TaskOpts o_;
 };
 
-class JointPD {  // joint PID (eq. 3.1) and joint computed torque (Fig. 3.4)
+// joint PID (eq. 3.1, control/joint_pid.py) and joint computed torque (Fig. 3.4, control/computed_torque.py)
+class JointPD {
  public:
   JointPD(py::object gains, bool computed_torque, double dt) : g_(pid_gains(gains)), ct_(computed_torque), dt_(dt) {}
-  // T and comp may be None (the bare eq. 3.1)
-  Vec step(Terms* T, const Comp* comp, const CRefV& q, const CRefV& qd, const Vec6& f_e, const CRefV& q_d,
-           const CRefV& qd_d, const CRefV& qdd_d, RefV i_q) const {
+  // T and comp None: the bare eq. 3.1
+  Vec run(Terms* T, const Comp* comp, py::handle m, py::handle r, py::handle st, bool update) const {
+    const Eigen::Index n = g_.kp.size();
+    const Vec q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
+    const Vec6 f_e = vec<6>(m, N().f_e);
+    if (T != nullptr && update) T->update(q, qd, &f_e);
+    const Vec q_d = vecn(r, N().q, n), qd_d = vecn(r, N().qd, n);
+    auto i_q = state_vec(st, N().i_q, n);
     const Vec e = q_d - q;
     integrate(i_q, dt_, e, g_.lim, g_.clamped);
+    count_step(st);
     if (ct_) {  // M [qdd_d + K_D (qd_d - qd) + K_P e + K_I int e] + h_hat
+      const Vec qdd_d = vecn(r, N().qdd, n);
       const Vec u = qdd_d + g_.kd.cwiseProduct(qd_d - qd) + g_.kp.cwiseProduct(e) + g_.ki.cwiseProduct(Vec(i_q));
       Vec tau = comp->torque(*T, f_e);
       tau.noalias() += T->M.selfadjointView<Eigen::Upper>() * u;
@@ -650,7 +789,6 @@ class JointPD {  // joint PID (eq. 3.1) and joint computed torque (Fig. 3.4)
 // ---------------------------------------------------------------------------- bindings
 PYBIND11_MODULE(_native, m) {
   m.doc() = "The compiled control cycle of compliant.control (see native/control.cpp).";
-  using V3 = Eigen::Ref<const Vec3>;
   using V6 = Eigen::Ref<const Vec6>;
 
   py::class_<Terms>(m, "Terms", py::dynamic_attr())
@@ -681,39 +819,14 @@ PYBIND11_MODULE(_native, m) {
       .def(py::init<bool, bool, bool, py::object, py::object, int>())
       .def("torque", [](const Comp& c, const Terms& T, const V6& f_e) { return c.torque(T, f_e); });
 
-  py::class_<Parallel>(m, "Parallel")
-      .def(py::init<py::object, bool, double, double>())
-      .def("step", [](const Parallel& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
-                      const V6& a, const V6& f_d, const V6& f_e, py::object R_WC, RefV i_f) {
-        return k.step(T, c, read_ref(p, R, v, a, f_d), f_e, R_WC, i_f);
-      });
-  py::class_<Impedance>(m, "Impedance")
-      .def(py::init<py::object, bool, double, double>())
-      .def("step", [](const Impedance& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
-                      const V6& a, const V6& f_e, py::object R_WC) {
-        return k.step(T, c, read_ref(p, R, v, a, Vec6::Zero()), f_e, R_WC);
-      });
-  py::class_<Hybrid>(m, "Hybrid")
-      .def(py::init<py::object, bool, bool, double, double>())
-      .def("step", [](const Hybrid& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v, const V6& a,
-                      const V6& f_d, const V6& S, const V6& f_e, py::object R_WC, RefV i_f) {
-        return k.step(T, c, read_ref(p, R, v, a, f_d), S, f_e, R_WC, i_f);
-      });
-  py::class_<Force>(m, "Force")
-      .def(py::init<py::object, double>())
-      .def("step", [](const Force& k, Terms& T, const Comp& c, const V6& f_d, const V6& f_e, py::object R_WC,
-                      RefV i_f) { return k.step(T, c, f_d, f_e, R_WC, i_f); });
-  py::class_<TaskPD>(m, "TaskPD")
-      .def(py::init<py::object, bool, bool, double, double>())
-      .def("step", [](const TaskPD& k, Terms& T, const Comp& c, const V3& p, const CRefR3& R, const V6& v,
-                      const V6& a, const V6& f_e, py::object R_WC, RefV i_x) {
-        return k.step(T, c, read_ref(p, R, v, a, Vec6::Zero()), f_e, R_WC, i_x);
-      });
+  // run(terms, comp, measurement, reference, state, update) -> tau (n,) or None
+  py::class_<Parallel>(m, "Parallel").def(py::init<py::object, bool, double, double>()).def("run", &Parallel::run);
+  py::class_<Impedance>(m, "Impedance").def(py::init<py::object, bool, double, double>()).def("run", &Impedance::run);
+  py::class_<Hybrid>(m, "Hybrid").def(py::init<py::object, bool, bool, double, double>()).def("run", &Hybrid::run);
+  py::class_<Force>(m, "Force").def(py::init<py::object, double>()).def("run", &Force::run);
+  py::class_<TaskPD>(m, "TaskPD").def(py::init<py::object, bool, bool, double, double>()).def("run", &TaskPD::run);
   py::class_<JointPD>(m, "JointPD")
       .def(py::init<py::object, bool, double>())
-      .def("step", [](const JointPD& k, Terms* T, const Comp* c, const CRefV& q, const CRefV& qd, const V6& f_e,
-                      const CRefV& q_d, const CRefV& qd_d, const CRefV& qdd_d,
-                      RefV i_q) { return k.step(T, c, q, qd, f_e, q_d, qd_d, qdd_d, i_q); },
-           py::arg("terms").none(true), py::arg("comp").none(true), py::arg("q"), py::arg("qd"), py::arg("f_e"),
-           py::arg("q_d"), py::arg("qd_d"), py::arg("qdd_d"), py::arg("i_q"));
+      .def("run", &JointPD::run, py::arg("terms").none(true), py::arg("comp").none(true), py::arg("m"), py::arg("r"),
+           py::arg("state"), py::arg("update"));
 }

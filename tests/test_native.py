@@ -320,5 +320,24 @@ def test_joint_kernel_with_shared_joint_terms():
     ref = Reference.joint(q + 0.01)
     close(a.step(m, ref), b.step(Measurement(0, q, qd, f_e), ref), 1e-9)
     # gravity-only terms cannot serve computed torque (no M): the Python path takes it, with the controller's terms
-    G = native.NativeModelTerms(r2, mode="gravity").update(q, qd)
-    assert a._native.step(G, m, ref, a.state) is None
+    m.terms = native.NativeModelTerms(r2, mode="gravity").update(q, qd)
+    assert a._native.step(a.terms, m, ref, a.state) is None
+
+
+def test_inputs_of_any_memory_order_and_bad_inputs_named():
+    a, b = controllers("hybrid", "compiled", "euler", True), controllers("hybrid", "python", "euler", True)
+    q, qd, f_e = next(states(1))
+    X = rx160().fkine(q)
+    R_F = np.asfortranarray(X[:3, :3])  # F-ordered orientation and compliance frame
+    ra = Reference(p=X[:3, 3] + 0.002, R=R_F, f_d=[0, 20, 0, 0, 0, 0], S=[1, 0, 1, 1, 1, 1], R_WC=R_C.T.T)
+    ra.R = R_F  # as a loop may assign it
+    ra.R_WC = np.asfortranarray(R_C)
+    rb = Reference(p=X[:3, 3] + 0.002, R=X[:3, :3], f_d=[0, 20, 0, 0, 0, 0], S=[1, 0, 1, 1, 1, 1], R_WC=R_C)
+    close(a.step(Measurement(0, q, qd, f_e), ra), b.step(Measurement(0, q, qd, f_e), rb), 1e-9)
+    bad = Measurement(0, q, qd, f_e)
+    bad.f_e = np.zeros(5)
+    with pytest.raises(ValueError, match=r"f_e must be a float64 array of shape \(6\)"):
+        a.step(bad, rb)
+    a.state.i_f = np.zeros(12)[::2]  # not contiguous: the kernel writes the integrator in place
+    with pytest.raises(ValueError, match="i_f .*contiguous and writeable"):
+        a.step(Measurement(0, q, qd, f_e), rb)

@@ -32,6 +32,9 @@ from .terms import ModelTerms, make_terms
 class TaskSpaceController:
     """Base of the task-space schemes; see the module docstring."""
 
+    #: the law needs only pose, J, V and g (task PID through J^T): cheaper compiled terms when h_hat allows
+    POSE_TERMS = False
+
     def __init__(self, robot, *, frame: str = "tip", compensation: Compensation | None = None,
                  orientation: str = "euler", period_s: float = 0.004, spring_tool: bool | None = None,
                  backend: str = "auto"):
@@ -39,10 +42,12 @@ class TaskSpaceController:
         self.n = robot.n
         if robot.n != 6:
             raise ConfigError(f"task-space control needs a 6-joint arm (J square), {robot.name} has {robot.n}")
-        self.terms = make_terms(robot, frame, spring_tool, backend)
         self.comp = Compensation(robot) if compensation is None else compensation
         if not isinstance(self.comp, Compensation):
             raise ConfigError(f"compensation must be a Compensation, got {type(self.comp).__name__}")
+        mode = native.terms_mode_for(self.comp, task=True) if self.POSE_TERMS else "task"
+        self.terms = make_terms(robot, frame, spring_tool, backend, mode)
+        self._modes = ("task", mode)  # terms a kernel accepts in m.terms
         self.pose_error = PoseError(orientation)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
@@ -76,10 +81,28 @@ class TaskSpaceController:
             return None
         return pe.mode == "rotvec", pe.switch_below, self.period_s
 
-    def _native_ready(self, T) -> bool:
-        """This cycle can run in the kernel: compiled terms, compiled h_hat, and the XYZ set in use."""
-        return (self._kernel is not None and type(T) is NativeModelTerms and T.mode == "task"
-                and (self.state.euler_seq == "XYZ" or self.pose_error.mode == "rotvec"))
+    def step(self, m, r) -> np.ndarray:
+        """Joint torques (n,) [N m]: the law's kernel when it covers this cycle, else its Python `_step`."""
+        k = self._kernel
+        if k is not None:
+            T = m.terms
+            if T is None:  # the controller's own compiled terms, updated by the kernel from m
+                tau = k.run(self.terms, self._ncomp, m, r, self.state, True)
+                if tau is not None:
+                    return tau
+                return self._step(self.terms, m, r)
+            if type(T) is NativeModelTerms and T.mode in self._modes:
+                tau = k.run(T, self._ncomp, m, r, self.state, False)
+            else:
+                return self._step(T, m, r)
+            if tau is not None:
+                return tau
+            return self._step(T, m, r)
+        return self._step(self._update(m), m, r)
+
+    def _step(self, T, m, r) -> np.ndarray:
+        """The law in Python, on terms already updated this cycle."""
+        raise NotImplementedError
 
     def reset(self, state: ControllerState | None = None) -> None:
         """Start from `state` (copied; None: integrators zero, XYZ Euler set)."""

@@ -71,10 +71,13 @@ class JointComputedTorque:
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
             raise ConfigError("JointComputedTorque needs a joint reference (Reference.joint, or TaskToJoint)")
-        T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
-        tau = self._native.step(T, m, r, self.state)
+        nk = self._native
+        if nk.k is not None and m.terms is None:  # the common case, straight into the kernel
+            return nk.k.run(self.terms, nk.ncomp, m, r, self.state, self.terms is not None)
+        tau = nk.step(self.terms, m, r, self.state)
         if tau is not None:
             return tau
+        T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
@@ -98,15 +101,6 @@ class TaskComputedTorque(TaskSpaceController):
     def _build_kernel(self):
         self._has_i = bool(np.any(self.gains.ki > 0))
         return self._make_kernel("TaskPD", self.gains, True)
-
-    def step(self, m, r) -> np.ndarray:
-        T = self._update(m)
-        if self._native_ready(T):
-            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, m.f_e, r.R_WC, self.state.i_x)
-            if tau is not None:
-                self.state.k += 1
-                return tau
-        return self._step(T, m, r)
 
     def _step(self, T, m, r) -> np.ndarray:
         g, s = self.gains, self.state

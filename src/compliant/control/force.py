@@ -23,7 +23,6 @@ from ..errors import ConfigError
 from .common import TaskSpaceController
 from .gains import ForceGains
 from .joint_pid import integrate
-from .native import NativeModelTerms
 
 
 def force_integral_seed(gains: ForceGains, f_d_C, f_e_C, mask=None) -> np.ndarray:
@@ -54,13 +53,6 @@ class ForceControl(TaskSpaceController):
 
     def _build_kernel(self):
         return self._make_kernel("Force", self.gains, pose=False)
-
-    def step(self, m, r) -> np.ndarray:
-        T = self._update(m)
-        if self._kernel is not None and type(T) is NativeModelTerms and T.mode == "task":
-            self.state.k += 1
-            return self._kernel.step(T, self._ncomp, r.f_d, m.f_e, r.R_WC, self.state.i_f)
-        return self._step(T, m, r)
 
     def _step(self, T, m, r) -> np.ndarray:
         g, s = self.gains, self.state

@@ -65,15 +65,6 @@ class HybridControl(TaskSpaceController):
     def _build_kernel(self):
         return self._make_kernel("Hybrid", self.gains, self.jdot_selected)
 
-    def step(self, m, r) -> np.ndarray:
-        T = self._update(m)
-        if self._native_ready(T):
-            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, r.f_d, r.S, m.f_e, r.R_WC, self.state.i_f)
-            if tau is not None:
-                self.state.k += 1
-                return tau
-        return self._step(T, m, r)
-
     def _step(self, T, m, r) -> np.ndarray:
         gm, gf, s = self.gains.motion, self.gains.force, self.state
         e, ed = self._errors(T, r)

@@ -41,15 +41,6 @@ class ImpedanceControl(TaskSpaceController):
     def _build_kernel(self):
         return self._make_kernel("Impedance", self.gains)
 
-    def step(self, m, r) -> np.ndarray:
-        T = self._update(m)
-        if self._native_ready(T):
-            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, m.f_e, r.R_WC)
-            if tau is not None:
-                self.state.k += 1
-                return tau
-        return self._step(T, m, r)
-
     def _step(self, T, m, r) -> np.ndarray:
         g = self.gains
         e, ed = self._errors(T, r)

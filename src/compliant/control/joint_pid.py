@@ -61,12 +61,15 @@ class JointPID:
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
             raise ConfigError("JointPID needs a joint reference (Reference.joint(q, qd, qdd))")
+        nk = self._native
+        if nk.k is not None and m.terms is None:  # the common case, straight into the kernel
+            return nk.k.run(self.terms, nk.ncomp, m, r, self.state, self.terms is not None)
+        tau = nk.step(self.terms, m, r, self.state)
+        if tau is not None:
+            return tau
         T = None
         if self.terms is not None:
             T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
-        tau = self._native.step(T, m, r, self.state)
-        if tau is not None:
-            return tau
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)

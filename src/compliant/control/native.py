@@ -81,7 +81,7 @@ def _spring(robot):
     return (tools.SPRING_FREE_LENGTH, c, tools.SPRING_CLAMP_FORCE, tools.spring_length(tools.SPRING_CLAMP_FORCE), robot)
 
 
-MODES = {"task": 0, "joint": 1, "gravity": 2}
+MODES = {"task": 0, "joint": 1, "gravity": 2, "pose": 3}
 
 
 def _native_base():
@@ -89,7 +89,10 @@ def _native_base():
 
 
 class NativeModelTerms(_native_base()):
-    """`ModelTerms` (mode "task"), `JointTerms` ("joint") or gravity only ("gravity"), compiled.
+    """`ModelTerms` (mode "task"), `JointTerms` ("joint"), gravity only ("gravity"), compiled.
+
+    Mode "pose" has what task PID needs: tip pose, J, V = J qd and g (no M,
+    no C qd, no J_dot qd: those stay zero).
 
     Same attributes (M, h, g, J, Jdqd, p, R, V, q, qd, singular) and methods
     (update, solve_J, M_times), plus `frame_pose(name)`. The arrays are
@@ -113,16 +116,16 @@ class NativeModelTerms(_native_base()):
         names = [f[0] for f in frames]
         tip = robot._tip_translation if "tip" in robot.frame_ids else None
         super().__init__(joints, frames, armature, gravity, MODES[mode], names.index(frame), float(sing_tol),
-                         float(dls_damping), out, tip, _spring(robot) if spring_tool and mode == "task" else None)
+                         float(dls_damping), out, tip, _spring(robot) if spring_tool and mode in ("task", "pose") else None)
         for k, v in out.items():
             setattr(self, k, v)
         self.robot = robot
         self.frame = frame
         self.mode = mode
-        self.spring_tool = bool(spring_tool) and mode == "task"
+        self.spring_tool = bool(spring_tool) and mode in ("task", "pose")
         self._frame_k = {name: k for k, name in enumerate(names)}
         z = np.zeros(n)
-        self.update(z, z, np.zeros(6) if mode == "task" else None)
+        self.update(z, z, np.zeros(6) if self.spring_tool else None)
 
     def update(self, q, qd, f_e=None) -> "NativeModelTerms":
         """Recompute every term at (q, qd); `f_e` (6,) sets the spring-tool length if enabled."""
@@ -131,8 +134,8 @@ class NativeModelTerms(_native_base()):
 
     def frame_pose(self, name: str) -> np.ndarray:
         """(4, 4) pose in W of a frame of the robot at the last update (task mode)."""
-        if self.mode != "task":
-            raise ConfigError(f"frame_pose needs terms in mode 'task', these are {self.mode!r}")
+        if self.mode not in ("task", "pose"):
+            raise ConfigError(f"frame_pose needs terms in mode 'task' or 'pose', these are {self.mode!r}")
         try:
             k = self._frame_k[name]
         except KeyError:
@@ -162,13 +165,15 @@ def native_comp(comp, terms_mode: str = "task"):
         balancer = (comp._bal_joint, p.a, p.b, p.theta0, p.k, p.F0, p.L0)
     else:
         return None
-    if comp.contact and terms_mode != "task":
+    if comp.contact and terms_mode not in ("task", "pose"):
         return None
     return _native.Comp(comp.gravity, comp.coriolis, comp.contact, friction, balancer, comp.n)
 
 
-def terms_mode_for(comp) -> str:
-    """The cheapest terms mode that holds what `comp` needs (joint-space controllers)."""
+def terms_mode_for(comp, task: bool = False) -> str:
+    """The cheapest terms mode that holds what `comp` needs (`task`: the law also needs the tip pose and J)."""
+    if task:
+        return "task" if comp.coriolis else "pose"
     if comp.contact:
         return "task"
     if comp.coriolis:
@@ -189,7 +194,7 @@ class JointKernel:
     that lacks what h_hat needs, a compensation term the kernel cannot hold).
     """
 
-    _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity")}
+    _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity", "pose")}
 
     def __init__(self, comp, computed_torque: bool, period_s: float, backend: str, mode: str | None):
         self.ct = bool(computed_torque)
@@ -204,14 +209,14 @@ class JointKernel:
     def set_gains(self, gains) -> None:
         self.k = _native.JointPD(gains, self.ct, self.period_s) if self.on else None
 
-    def step(self, T, m, r, state):
+    def step(self, terms, m, r, state):
+        """Torque from the kernel, updating `terms` (the controller's own) unless `m.terms` is given."""
         k = self.k
         if k is None:
             return None
+        T = m.terms
         if T is None:
-            if self.modes is not None:
-                return None
-        elif type(T) is not NativeModelTerms or T.mode not in self.modes:
-            return None
-        state.k += 1
-        return k.step(T, self.ncomp, m.q, m.qd, m.f_e, r.q, r.qd, r.qdd, state.i_q)
+            return k.run(terms, self.ncomp, m, r, state, terms is not None)
+        if type(T) is NativeModelTerms and T.mode in self.modes:
+            return k.run(T, self.ncomp, m, r, state, False)
+        return None

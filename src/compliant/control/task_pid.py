@@ -25,6 +25,8 @@ from .joint_pid import integrate
 class TaskPID(TaskSpaceController):
     """Eq. 3.2; `gains` a 6-axis `PIDGains` or dict (kp, kd, ki, i_limit)."""
 
+    POSE_TERMS = True  # pose, J, V and g: no M, no C qd, no J_dot qd
+
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None, **kw):
         if compensation is None:
             compensation = Compensation.gravity_only(robot)
@@ -37,15 +39,6 @@ class TaskPID(TaskSpaceController):
 
     def _build_kernel(self):
         return self._make_kernel("TaskPD", self.gains, False)
-
-    def step(self, m, r) -> np.ndarray:
-        T = self._update(m)
-        if self._native_ready(T):
-            tau = self._kernel.step(T, self._ncomp, r.p, r.R, r.v, r.a, m.f_e, r.R_WC, self.state.i_x)
-            if tau is not None:
-                self.state.k += 1
-                return tau
-        return self._step(T, m, r)
 
     def _step(self, T, m, r) -> np.ndarray:
         g, s = self.gains, self.state

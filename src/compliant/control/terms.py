@@ -58,7 +58,7 @@ def make_terms(robot, frame: str = "tip", spring_tool: bool | None = None, backe
 
     if native.use_compiled(backend):
         return native.NativeModelTerms(robot, frame, spring_tool, mode=mode)
-    if mode == "task":
+    if mode in ("task", "pose"):  # the Python terms have no cheaper pose-only form
         return ModelTerms(robot, frame, spring_tool)
     return JointTerms(robot)
 
