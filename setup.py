@@ -52,7 +52,7 @@ def _extensions() -> list[Extension]:
             sources=["native/control.cpp"],
             include_dirs=[pybind11.get_include(), *_cmeel_include_dirs()],
             define_macros=PINOCCHIO_DEFINES,
-            extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-Wno-deprecated-declarations"],
+            extra_compile_args=["-std=c++17", "-O3", "-fvisibility=hidden", "-Wno-deprecated-declarations"],
             language="c++",
             optional=True,
         )

@@ -50,6 +50,8 @@ namespace py = pybind11;
 namespace pin = pinocchio;
 
 using Vec = Eigen::VectorXd;
+// hot-path joint vectors: dynamic size up to 12 joints, stored inline (no heap allocation per cycle)
+using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1>;
 using Vec3 = Eigen::Vector3d;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat3 = Eigen::Matrix3d;
@@ -137,10 +139,10 @@ Eigen::Matrix<double, K, 1> vec(py::handle obj, PyObject* attr) {
   for (int i = 0; i < K; ++i) v[i] = at(a, i);
   return v;
 }
-Vec vecn(py::handle obj, PyObject* attr, Eigen::Index n) {
+VecN vecn(py::handle obj, PyObject* attr, Eigen::Index n) {
   py::object o = get(obj, attr);
   const auto* a = array_of(o, 1, n, 0, false, false, attr);
-  Vec v(n);
+  VecN v(n);
   for (Eigen::Index i = 0; i < n; ++i) v[i] = at(a, i);
   return v;
 }
@@ -167,6 +169,14 @@ void count_step(py::handle state) {
   if (v == -1 && PyErr_Occurred()) throw py::error_already_set();
   py::object nk = py::reinterpret_steal<py::object>(PyLong_FromLong(v + 1));
   if (PyObject_SetAttr(state.ptr(), N().k, nk.ptr()) != 0) throw py::error_already_set();
+}
+
+// a new 1-D float64 array holding v (cheaper than pybind11's Eigen return path, which wraps a heap copy)
+template <class V>
+py::object out(const V& v) {
+  py::array_t<double> a(v.size());
+  std::copy(v.data(), v.data() + v.size(), a.mutable_data());
+  return std::move(a);
 }
 
 // A NumPy float64 array's buffer, checked for shape and memory order.
@@ -286,7 +296,8 @@ class Terms {
   int n() const { return static_cast<int>(n_); }
   Mode mode() const { return mode_; }
 
-  void update(const CRefV& q_in, const CRefV& qd_in, const Vec6* f_e) {
+  template <class VQ, class VD>
+  void update(const VQ& q_in, const VD& qd_in, const Vec6* f_e) {
     if (q_in.size() != n_ || qd_in.size() != n_) throw std::invalid_argument("q and qd must have n entries");
     q = q_in;
     qd = qd_in;
@@ -344,7 +355,7 @@ class Terms {
     return Jm.transpose() * A.llt().solve(b);
   }
 
-  Vec M_times(const Vec& y) const { return M.selfadjointView<Eigen::Upper>() * y; }
+  Vec M_times(const CRefV& y) const { return M.selfadjointView<Eigen::Upper>() * y; }
 
   RMat4 frame_pose(int k) {  // pose of frames[k] at the state of the last update (task mode)
     const auto fid = static_cast<pin::FrameIndex>(fid_first_ + k);
@@ -408,17 +419,17 @@ class Comp {
 
   bool needs_jacobian() const { return contact_; }
 
-  Vec torque(const Terms& T, const Vec6& f_e) const {
-    Vec out(n_);
+  VecN torque(const Terms& T, const Vec6& f_e) const {
+    VecN out(n_);
     if (gravity_ && coriolis_) out = T.h;
     else if (gravity_) out = T.g;
     else if (coriolis_) out = T.h - T.g;
     else out.setZero();
     if (contact_) out.noalias() += T.J.transpose() * f_e;
     if (fr_) {
-      Vec w = T.qd;
+      VecN w = T.qd;
       if (c56_ != 0.0) w[5] += c56_ * w[4];
-      Vec phi(n_);
+      VecN phi(n_);
       for (Eigen::Index i = 0; i < n_; ++i) {
         const double x = std::abs(w[i] * inv_vs_[i]);
         phi[i] = std::tanh(w[i] * inv_smooth_) * (Fc_[i] + dF_[i] * std::exp(-std::pow(x, delta_[i]))) + Fv_[i] * w[i];
@@ -555,10 +566,10 @@ struct TaskOpts {
 TaskOpts task_opts(bool rotvec, double switch_below, double dt) { return TaskOpts{rotvec, switch_below, dt}; }
 
 // tau = M J^-1 (w - J_dot qd) + h  (eqs. 3.5, 3.11, 3.16)
-inline Vec tau_from_accel(Terms& T, const Vec6& w, const Vec& h) {
+inline VecN tau_from_accel(Terms& T, const Vec6& w, const VecN& h) {
   const Vec6 y = T.solve_J(w - T.Jdqd);
-  Vec tau = h;
-  tau.noalias() += T.M.selfadjointView<Eigen::Upper>() * Vec(y);
+  VecN tau = h;
+  tau.noalias() += T.M.selfadjointView<Eigen::Upper>() * VecN(y);
   return tau;
 }
 
@@ -581,17 +592,30 @@ struct TaskIn {
 bool prepare(Terms& T, py::handle m, py::handle state, bool update, const TaskOpts& o, bool pose) {
   if (update) {
     const Eigen::Index n = T.n();
-    const Vec q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
+    const VecN q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
     const Vec6 f = vec<6>(m, N().f_e);
     T.update(q, qd, &f);
   }
   return !pose || o.rotvec || seq_is_xyz(state);
 }
 
+// The terms and h_hat a controller owns, held by its kernel so the common call is run_own(m, r, state).
+struct Own {
+  py::object t, c;  // keep the Python objects alive
+  Terms* T = nullptr;
+  const Comp* C = nullptr;
+  void own(py::object terms, py::object comp) {
+    t = terms;
+    c = comp;
+    T = terms.is_none() ? nullptr : terms.cast<Terms*>();
+    C = comp.is_none() ? nullptr : comp.cast<const Comp*>();
+  }
+};
+
 // ---------------------------------------------------------------------------- the control laws
 // Each run() returns the torque (n,), or None when the Python step must take this cycle (the terms
 // are updated either way). The Python twin of each law is named beside it.
-class Parallel {  // eqs. 3.12-3.16, control/parallel.py
+class Parallel : public Own {  // eqs. 3.12-3.16, control/parallel.py
  public:
   Parallel(py::object gains, bool rotvec, double switch_below, double dt)
       : gi_(impedance_gains(gains.attr("impedance"))), gf_(force_gains(gains.attr("force"))),
@@ -612,7 +636,7 @@ class Parallel {  // eqs. 3.12-3.16, control/parallel.py
                                gf_.kfd.cwiseProduct(C.toC(T.V)));  // eq. 3.14, -K_fD xd
     const Vec6 w = in.a + C.toW(w_x + w_f);                       // eq. 3.15
     count_step(st);
-    return py::cast(tau_from_accel(T, w, comp.torque(T, in.f_e)));  // eq. 3.16
+    return out(tau_from_accel(T, w, comp.torque(T, in.f_e)));  // eq. 3.16
   }
 
  private:
@@ -621,7 +645,7 @@ class Parallel {  // eqs. 3.12-3.16, control/parallel.py
   TaskOpts o_;
 };
 
-class Impedance {  // eq. 3.11, control/impedance.py
+class Impedance : public Own {  // eq. 3.11, control/impedance.py
  public:
   Impedance(py::object gains, bool rotvec, double switch_below, double dt)
       : g_(impedance_gains(gains)), o_(task_opts(rotvec, switch_below, dt)) {}
@@ -635,7 +659,7 @@ class Impedance {  // eq. 3.11, control/impedance.py
     const Vec6 fC = g_.B.cwiseProduct(C.toC(ed)) + g_.K.cwiseProduct(C.toC(e)) - C.toC(in.f_e);
     const Vec6 w = in.a + C.toW(g_.times(fC));
     count_step(st);
-    return py::cast(tau_from_accel(T, w, comp.torque(T, in.f_e)));
+    return out(tau_from_accel(T, w, comp.torque(T, in.f_e)));
   }
 
  private:
@@ -643,7 +667,7 @@ class Impedance {  // eq. 3.11, control/impedance.py
   TaskOpts o_;
 };
 
-class Hybrid {  // eqs. 3.4-3.6, control/hybrid.py
+class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
  public:
   Hybrid(py::object gains, bool jdot_selected, bool rotvec, double switch_below, double dt)
       : kp_(gains.attr("motion").attr("kp").cast<Vec6>()), kd_(gains.attr("motion").attr("kd").cast<Vec6>()),
@@ -668,11 +692,11 @@ class Hybrid {  // eqs. 3.4-3.6, control/hybrid.py
     integrate(i_f, o_.dt, nS.cwiseProduct(ef), gf_.lim, gf_.clamped);  // eq. 3.6
     const Vec6 F = nS.cwiseProduct(fd + gf_.kfp.cwiseProduct(ef) + gf_.kfi.cwiseProduct(Vec6(i_f)) -
                                    gf_.kfd.cwiseProduct(C.toC(T.V)));
-    Vec h = comp.torque(T, in.f_e);
+    VecN h = comp.torque(T, in.f_e);
     h.noalias() += T.J.transpose() * C.toW(F);
-    h.noalias() += T.M.selfadjointView<Eigen::Upper>() * Vec(y);
+    h.noalias() += T.M.selfadjointView<Eigen::Upper>() * VecN(y);
     count_step(st);
-    return py::cast(h);
+    return out(h);
   }
 
  private:
@@ -682,7 +706,7 @@ class Hybrid {  // eqs. 3.4-3.6, control/hybrid.py
   TaskOpts o_;
 };
 
-class Force {  // eq. 3.3, control/force.py
+class Force : public Own {  // eq. 3.3, control/force.py
  public:
   Force(py::object gains, double dt) : g_(force_gains(gains)), o_(task_opts(false, 0.0, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
@@ -694,10 +718,10 @@ class Force {  // eq. 3.3, control/force.py
     const Vec6 ef = fd - C.toC(f_e);
     integrate(i_f, o_.dt, ef, g_.lim, g_.clamped);
     const Vec6 F = fd + g_.kfp.cwiseProduct(ef) + g_.kfi.cwiseProduct(Vec6(i_f)) - g_.kfd.cwiseProduct(C.toC(T.V));
-    Vec tau = comp.torque(T, f_e);
+    VecN tau = comp.torque(T, f_e);
     tau.noalias() += T.J.transpose() * C.toW(F);
     count_step(st);
-    return py::cast(tau);
+    return out(tau);
   }
 
  private:
@@ -706,7 +730,7 @@ class Force {  // eq. 3.3, control/force.py
 };
 
 // task PID (eq. 3.2 through J^T, control/task_pid.py) and task computed torque (control/computed_torque.py)
-class TaskPD {
+class TaskPD : public Own {
  public:
   TaskPD(py::object gains, bool computed_torque, bool rotvec, double switch_below, double dt)
       : g_(pid_gains(gains)), ct_(computed_torque), o_(task_opts(rotvec, switch_below, dt)) {}
@@ -722,10 +746,10 @@ class TaskPD {
       const Vec6 eC = C.toC(e), edC = C.toC(ed);
       integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
       const Vec6 F = C.toW(g_.kp.cwiseProduct(eC) + g_.kd.cwiseProduct(edC) + g_.ki.cwiseProduct(Vec(i_x)));
-      Vec tau = comp.torque(T, in.f_e);
+      VecN tau = comp.torque(T, in.f_e);
       tau.noalias() += T.J.transpose() * F;
       count_step(st);
-      return py::cast(tau);
+      return out(tau);
     }
     Vec6 u;
     if (!C.on) {
@@ -744,7 +768,7 @@ class TaskPD {
       u = in.a + C.toW(uC);
     }
     count_step(st);
-    return py::cast(tau_from_accel(T, u, comp.torque(T, in.f_e)));
+    return out(tau_from_accel(T, u, comp.torque(T, in.f_e)));
   }
 
  private:
@@ -754,30 +778,30 @@ class TaskPD {
 };
 
 // joint PID (eq. 3.1, control/joint_pid.py) and joint computed torque (Fig. 3.4, control/computed_torque.py)
-class JointPD {
+class JointPD : public Own {
  public:
   JointPD(py::object gains, bool computed_torque, double dt) : g_(pid_gains(gains)), ct_(computed_torque), dt_(dt) {}
   // T and comp None: the bare eq. 3.1
-  Vec run(Terms* T, const Comp* comp, py::handle m, py::handle r, py::handle st, bool update) const {
+  py::object run(Terms* T, const Comp* comp, py::handle m, py::handle r, py::handle st, bool update) const {
     const Eigen::Index n = g_.kp.size();
-    const Vec q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
+    const VecN q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
     const Vec6 f_e = vec<6>(m, N().f_e);
     if (T != nullptr && update) T->update(q, qd, &f_e);
-    const Vec q_d = vecn(r, N().q, n), qd_d = vecn(r, N().qd, n);
+    const VecN q_d = vecn(r, N().q, n), qd_d = vecn(r, N().qd, n);
     auto i_q = state_vec(st, N().i_q, n);
-    const Vec e = q_d - q;
+    const VecN e = q_d - q;
     integrate(i_q, dt_, e, g_.lim, g_.clamped);
     count_step(st);
     if (ct_) {  // M [qdd_d + K_D (qd_d - qd) + K_P e + K_I int e] + h_hat
-      const Vec qdd_d = vecn(r, N().qdd, n);
-      const Vec u = qdd_d + g_.kd.cwiseProduct(qd_d - qd) + g_.kp.cwiseProduct(e) + g_.ki.cwiseProduct(Vec(i_q));
-      Vec tau = comp->torque(*T, f_e);
+      const VecN qdd_d = vecn(r, N().qdd, n);
+      const VecN u = qdd_d + g_.kd.cwiseProduct(qd_d - qd) + g_.kp.cwiseProduct(e) + g_.ki.cwiseProduct(VecN(i_q));
+      VecN tau = comp->torque(*T, f_e);
       tau.noalias() += T->M.selfadjointView<Eigen::Upper>() * u;
-      return tau;
+      return out(tau);
     }
-    Vec tau = g_.kp.cwiseProduct(e) + g_.kd.cwiseProduct(qd_d - qd) + g_.ki.cwiseProduct(Vec(i_q));
+    VecN tau = g_.kp.cwiseProduct(e) + g_.kd.cwiseProduct(qd_d - qd) + g_.ki.cwiseProduct(VecN(i_q));
     if (T != nullptr) tau += comp->torque(*T, f_e);
-    return tau;
+    return out(tau);
   }
 
  private:
@@ -787,6 +811,16 @@ class JointPD {
 };
 
 // ---------------------------------------------------------------------------- bindings
+template <class Law>
+void bind_law(py::class_<Law>& c) {
+  c.def("run", &Law::run)
+      .def("own", &Law::own)
+      .def("run_own", [](const Law& k, py::handle m, py::handle r, py::handle st) {
+        if (k.T == nullptr || k.C == nullptr) throw std::logic_error("run_own before own(terms, comp)");
+        return k.run(*k.T, *k.C, m, r, st, true);
+      });
+}
+
 PYBIND11_MODULE(_native, m) {
   m.doc() = "The compiled control cycle of compliant.control (see native/control.cpp).";
   using V6 = Eigen::Ref<const Vec6>;
@@ -819,14 +853,22 @@ PYBIND11_MODULE(_native, m) {
       .def(py::init<bool, bool, bool, py::object, py::object, int>())
       .def("torque", [](const Comp& c, const Terms& T, const V6& f_e) { return c.torque(T, f_e); });
 
-  // run(terms, comp, measurement, reference, state, update) -> tau (n,) or None
-  py::class_<Parallel>(m, "Parallel").def(py::init<py::object, bool, double, double>()).def("run", &Parallel::run);
-  py::class_<Impedance>(m, "Impedance").def(py::init<py::object, bool, double, double>()).def("run", &Impedance::run);
-  py::class_<Hybrid>(m, "Hybrid").def(py::init<py::object, bool, bool, double, double>()).def("run", &Hybrid::run);
-  py::class_<Force>(m, "Force").def(py::init<py::object, double>()).def("run", &Force::run);
-  py::class_<TaskPD>(m, "TaskPD").def(py::init<py::object, bool, bool, double, double>()).def("run", &TaskPD::run);
+  // run(terms, comp, measurement, reference, state, update) -> tau (n,) or None;
+  // own(terms, comp) then run_own(measurement, reference, state): the controller's own terms, updated from m
+  bind_law(py::class_<Parallel>(m, "Parallel").def(py::init<py::object, bool, double, double>()));
+  bind_law(py::class_<Impedance>(m, "Impedance").def(py::init<py::object, bool, double, double>()));
+  bind_law(py::class_<Hybrid>(m, "Hybrid").def(py::init<py::object, bool, bool, double, double>()));
+  bind_law(py::class_<Force>(m, "Force").def(py::init<py::object, double>()));
+  bind_law(py::class_<TaskPD>(m, "TaskPD").def(py::init<py::object, bool, bool, double, double>()));
   py::class_<JointPD>(m, "JointPD")
       .def(py::init<py::object, bool, double>())
-      .def("run", &JointPD::run, py::arg("terms").none(true), py::arg("comp").none(true), py::arg("m"), py::arg("r"),
-           py::arg("state"), py::arg("update"));
+      .def("run", [](const JointPD& k, Terms& T, const Comp& c, py::handle m, py::handle r, py::handle st,
+                     bool update) { return k.run(&T, &c, m, r, st, update); })
+      .def("run_bare", [](const JointPD& k, py::handle m, py::handle r, py::handle st) {
+        return k.run(nullptr, nullptr, m, r, st, false);
+      })
+      .def("own", &JointPD::own, py::arg("terms").none(true), py::arg("comp").none(true))
+      .def("run_own", [](const JointPD& k, py::handle m, py::handle r, py::handle st) {
+        return k.run(k.T, k.C, m, r, st, k.T != nullptr);
+      });
 }

@@ -71,8 +71,12 @@ class TaskSpaceController:
     def _make_kernel(self, name: str, *pre, pose: bool = True):
         args = self._native_args()
         if self._ncomp is None or args is None:
+            self._run_own = None
             return None
-        return native.kernel(name, *pre, *(args if pose else args[2:]))
+        k = native.kernel(name, *pre, *(args if pose else args[2:]))
+        k.own(self.terms, self._ncomp)
+        self._run_own = k.run_own  # the common call: own terms, updated from m
+        return k
 
     def _native_args(self):
         """(rotvec, switch_below, period) for a law kernel; None if the orientation error is not XYZ/rotvec."""
@@ -87,7 +91,7 @@ class TaskSpaceController:
         if k is not None:
             T = m.terms
             if T is None:  # the controller's own compiled terms, updated by the kernel from m
-                tau = k.run(self.terms, self._ncomp, m, r, self.state, True)
+                tau = self._run_own(m, r, self.state)
                 if tau is not None:
                     return tau
                 return self._step(self.terms, m, r)

@@ -63,7 +63,7 @@ class JointComputedTorque:
     @gains.setter
     def gains(self, g) -> None:
         self._gains = g
-        self._native.set_gains(g)
+        self._native.set_gains(g, self.terms)
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
@@ -72,8 +72,8 @@ class JointComputedTorque:
         if r.q is None:
             raise ConfigError("JointComputedTorque needs a joint reference (Reference.joint, or TaskToJoint)")
         nk = self._native
-        if nk.k is not None and m.terms is None:  # the common case, straight into the kernel
-            return nk.k.run(self.terms, nk.ncomp, m, r, self.state, self.terms is not None)
+        if nk.run_own is not None and m.terms is None:  # the common call
+            return nk.run_own(m, r, self.state)
         tau = nk.step(self.terms, m, r, self.state)
         if tau is not None:
             return tau

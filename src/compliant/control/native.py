@@ -206,8 +206,13 @@ class JointKernel:
         self.modes = self._NEEDS[mode] if mode else None
         self.k = None
 
-    def set_gains(self, gains) -> None:
+    def set_gains(self, gains, terms=None) -> None:
+        """A kernel for `gains`, owning `terms` (the controller's, or None for the bare law)."""
         self.k = _native.JointPD(gains, self.ct, self.period_s) if self.on else None
+        self.run_own = None
+        if self.k is not None:
+            self.k.own(terms, self.ncomp if terms is not None else None)
+            self.run_own = self.k.run_own
 
     def step(self, terms, m, r, state):
         """Torque from the kernel, updating `terms` (the controller's own) unless `m.terms` is given."""
@@ -216,7 +221,11 @@ class JointKernel:
             return None
         T = m.terms
         if T is None:
-            return k.run(terms, self.ncomp, m, r, state, terms is not None)
+            if terms is None:  # the bare eq. 3.1
+                return k.run_bare(m, r, state)
+            return k.run(terms, self.ncomp, m, r, state, True)
+        if self.modes is None:  # no model terms needed: m.terms is not used
+            return k.run_bare(m, r, state)
         if type(T) is NativeModelTerms and T.mode in self.modes:
             return k.run(T, self.ncomp, m, r, state, False)
         return None
