@@ -42,6 +42,7 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -612,6 +613,22 @@ struct Own {
   }
 };
 
+// The common opening of a task-space step: update, the orientation check, e = pose error, ed = v_d - J qd.
+// nullopt: the Python step must take this cycle.
+struct TaskStart {
+  TaskIn in;
+  Vec6 e, ed;
+};
+
+std::optional<TaskStart> start(Terms& T, py::handle m, py::handle r, py::handle st, bool update, const TaskOpts& o,
+                               bool need_fd, bool need_S) {
+  if (!prepare(T, m, st, update, o, true)) return std::nullopt;
+  std::optional<TaskStart> s(std::in_place, TaskStart{TaskIn(m, r, need_fd, need_S), Vec6(), Vec6()});
+  if (!pose_error(s->in.p, s->in.R, T, o.rotvec, o.switch_below, s->e)) return std::nullopt;
+  s->ed = s->in.v - T.V;
+  return s;
+}
+
 // ---------------------------------------------------------------------------- the control laws
 // Each run() returns the torque (n,), or None when the Python step must take this cycle (the terms
 // are updated either way). The Python twin of each law is named beside it.
@@ -621,11 +638,10 @@ class Parallel : public Own {  // eqs. 3.12-3.16, control/parallel.py
       : gi_(impedance_gains(gains.attr("impedance"))), gf_(force_gains(gains.attr("force"))),
         o_(task_opts(rotvec, switch_below, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
-    if (!prepare(T, m, st, update, o_, true)) return py::none();
-    const TaskIn in(m, r, true, false);
-    Vec6 e;
-    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = in.v - T.V;
+    const auto s = start(T, m, r, st, update, o_, true, false);
+    if (!s) return py::none();
+    const TaskIn& in = s->in;
+    const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
     auto i_f = state_vec(st, N().i_f, 6);
     const Vec6 w_x = gi_.times(gi_.B.cwiseProduct(C.toC(ed)) + gi_.K.cwiseProduct(C.toC(e)));  // eq. 3.13
@@ -650,11 +666,10 @@ class Impedance : public Own {  // eq. 3.11, control/impedance.py
   Impedance(py::object gains, bool rotvec, double switch_below, double dt)
       : g_(impedance_gains(gains)), o_(task_opts(rotvec, switch_below, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
-    if (!prepare(T, m, st, update, o_, true)) return py::none();
-    const TaskIn in(m, r, false, false);
-    Vec6 e;
-    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = in.v - T.V;
+    const auto s = start(T, m, r, st, update, o_, false, false);
+    if (!s) return py::none();
+    const TaskIn& in = s->in;
+    const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
     const Vec6 fC = g_.B.cwiseProduct(C.toC(ed)) + g_.K.cwiseProduct(C.toC(e)) - C.toC(in.f_e);
     const Vec6 w = in.a + C.toW(g_.times(fC));
@@ -674,11 +689,10 @@ class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
         gf_(force_gains(gains.attr("force"))), jdot_selected_(jdot_selected),
         o_(task_opts(rotvec, switch_below, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
-    if (!prepare(T, m, st, update, o_, true)) return py::none();
-    const TaskIn in(m, r, true, true);
-    Vec6 e;
-    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = in.v - T.V;
+    const auto s = start(T, m, r, st, update, o_, true, true);
+    if (!s) return py::none();
+    const TaskIn& in = s->in;
+    const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
     const Vec6& S = in.S;
     const Vec6 nS = Vec6::Ones() - S;
@@ -735,11 +749,10 @@ class TaskPD : public Own {
   TaskPD(py::object gains, bool computed_torque, bool rotvec, double switch_below, double dt)
       : g_(pid_gains(gains)), ct_(computed_torque), o_(task_opts(rotvec, switch_below, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
-    if (!prepare(T, m, st, update, o_, true)) return py::none();
-    const TaskIn in(m, r, false, false);
-    Vec6 e;
-    if (!pose_error(in.p, in.R, T, o_.rotvec, o_.switch_below, e)) return py::none();
-    const Vec6 ed = in.v - T.V;
+    const auto s = start(T, m, r, st, update, o_, false, false);
+    if (!s) return py::none();
+    const TaskIn& in = s->in;
+    const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
     auto i_x = state_vec(st, N().i_x, 6);
     if (!ct_) {  // tau = J^T [K_P e + K_D ed + K_I int e] + h_hat

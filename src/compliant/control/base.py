@@ -207,6 +207,25 @@ class Controller(Protocol):
         """Joint torques (n,) [N m] for this cycle."""
 
 
+class KernelGains:
+    """`gains` as a property: setting it rebuilds the law's compiled kernel, which holds a copy of them."""
+
+    _kernel = None
+
+    @property
+    def gains(self):
+        return self._gains
+
+    @gains.setter
+    def gains(self, g) -> None:
+        self._gains = g
+        self._kernel = self._build_kernel()
+
+    def _build_kernel(self):
+        """The law's compiled kernel for the current gains, or None (Python only)."""
+        return None
+
+
 def check_period(period_s) -> float:
     """The control period [s], > 0 and finite."""
     try:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from .base import ControllerState, check_period, reset_state
+from .base import ControllerState, KernelGains, check_period, reset_state
 from .compensation import Compensation
 from .frames import PoseError, rot6
 from . import native
@@ -29,7 +29,7 @@ from .native import NativeModelTerms
 from .terms import ModelTerms, make_terms
 
 
-class TaskSpaceController:
+class TaskSpaceController(KernelGains):
     """Base of the task-space schemes; see the module docstring."""
 
     #: the law needs only pose, J, V and g (task PID through J^T): cheaper compiled terms when h_hat allows
@@ -53,20 +53,6 @@ class TaskSpaceController:
         self.state = ControllerState.zeros(self.n)
         # the compiled twin of h_hat (None: a term is a callable, or the Python backend)
         self._ncomp = native.native_comp(self.comp) if native.use_compiled(backend) else None
-        self._kernel = None
-
-    @property
-    def gains(self):
-        return self._gains
-
-    @gains.setter
-    def gains(self, g) -> None:
-        self._gains = g
-        self._kernel = self._build_kernel()  # a kernel holds a copy of the gains
-
-    def _build_kernel(self):
-        """The law's compiled kernel for the current gains, or None (Python only)."""
-        return None
 
     def _make_kernel(self, name: str, *pre, pose: bool = True):
         args = self._native_args()

@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from .base import ControllerState, Reference, check_period, reset_state
+from .base import ControllerState, KernelGains, Reference, check_period, reset_state
 from .common import TaskSpaceController
 from .compensation import Compensation
 from .gains import PIDGains
@@ -36,7 +36,7 @@ from . import native
 from .terms import LWA, ModelTerms, make_terms
 
 
-class JointComputedTorque:
+class JointComputedTorque(KernelGains):
     """Joint-space computed torque; gains (n,) in 1/s^2, 1/s, 1/s^3 (kd > 0 required)."""
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
@@ -56,14 +56,9 @@ class JointComputedTorque:
         self._native = native.JointKernel(self.comp, True, self.period_s, backend, mode)
         self.gains = gains
 
-    @property
-    def gains(self):
-        return self._gains
-
-    @gains.setter
-    def gains(self, g) -> None:
-        self._gains = g
-        self._native.set_gains(g, self.terms)
+    def _build_kernel(self):
+        self._native.set_gains(self._gains, self.terms)  # the joint kernel lives in self._native
+        return None
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)

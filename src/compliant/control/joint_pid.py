@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from .base import ControllerState, check_period, reset_state
+from .base import ControllerState, KernelGains, check_period, reset_state
 from .compensation import Compensation
 from .gains import PIDGains
 from . import native
@@ -27,7 +27,7 @@ def integrate(i, dt: float, err, limit, clamped: bool = True) -> None:
         np.clip(i, -limit, limit, out=i)
 
 
-class JointPID:
+class JointPID(KernelGains):
     """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
@@ -46,14 +46,9 @@ class JointPID:
         self._native = native.JointKernel(self.comp if mode else None, False, self.period_s, backend, mode)
         self.gains = gains
 
-    @property
-    def gains(self):
-        return self._gains
-
-    @gains.setter
-    def gains(self, g) -> None:
-        self._gains = g
-        self._native.set_gains(g, self.terms)
+    def _build_kernel(self):
+        self._native.set_gains(self._gains, self.terms)  # the joint kernel lives in self._native
+        return None
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
