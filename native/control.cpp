@@ -219,7 +219,8 @@ class Terms {
   enum Mode { TASK = 0, JOINT = 1, GRAVITY = 2, POSE = 3 };
 
   // joints: list of (kind, axis (3,), parent, placement (4, 4), mass, lever (3,), inertia (3, 3))
-  // frames: list of (name, parent joint, placement (4, 4)); the controlled frame is frames[frame_index]
+  // frames: list of (name, parent joint, placement (4, 4)); the controlled frame is frames[frame_index];
+  // tip_translation: (tip frame index, the Python model's tip translation (3,) array) or None
   Terms(const py::list& joints, const py::list& frames, CRefV armature, const Vec3& gravity, int mode, int frame_index,
         double sing_tol, double dls_damping, py::dict out, py::object tip_translation, py::object spring)
       : mode_(static_cast<Mode>(mode)), sing_tol_(sing_tol), lam2_(dls_damping * dls_damping) {
@@ -279,7 +280,11 @@ class Terms {
 
     // the robot's tip translation (a view into the Python model's frame): read every cycle, written by the spring
     if (!tip_translation.is_none()) {
-      tip_ = tip_translation.cast<py::array>();
+      auto t = tip_translation.cast<py::tuple>();
+      const int k = t[0].cast<int>();
+      if (k < 0 || k >= static_cast<int>(py::len(frames))) throw std::invalid_argument("tip frame index out of range");
+      tip_fid_ = static_cast<pin::FrameIndex>(fid_first_ + k);
+      tip_ = t[1].cast<py::array>();
       tip_z_ = buffer(tip_, {3}, false, "tip_translation") + 2;
     }
     if (!spring.is_none()) {
@@ -325,10 +330,12 @@ class Terms {
       const double L = spring_.length(f_ax);
       if (L != *tip_z_) {
         *tip_z_ = L;
-        robot_.attr("_tool_length") = L;
+        static PyObject* const attr = PyUnicode_InternFromString("_tool_length");
+        py::object v = py::float_(L);
+        if (PyObject_SetAttr(robot_.ptr(), attr, v.ptr()) != 0) throw py::error_already_set();
       }
     }
-    if (tip_z_ != nullptr) model_.frames[fid_].placement.translation()[2] = *tip_z_;
+    if (tip_z_ != nullptr) model_.frames[tip_fid_].placement.translation()[2] = *tip_z_;  // the robot's tool length
     const pin::SE3& oMf = pin::updateFramePlacement(model_, data_, fid_);
     p = oMf.translation();
     R = oMf.rotation();
@@ -361,7 +368,7 @@ class Terms {
   RMat4 frame_pose(int k) {  // pose of frames[k] at the state of the last update (task mode)
     const auto fid = static_cast<pin::FrameIndex>(fid_first_ + k);
     if (k < 0 || fid >= static_cast<pin::FrameIndex>(model_.nframes)) throw std::out_of_range("frame index");
-    if (fid == fid_ && tip_z_ != nullptr) model_.frames[fid].placement.translation()[2] = *tip_z_;
+    if (tip_z_ != nullptr) model_.frames[tip_fid_].placement.translation()[2] = *tip_z_;
     RMat4 X = pin::updateFramePlacement(model_, data_, fid).toHomogeneousMatrix();
     return X;
   }
@@ -378,7 +385,7 @@ class Terms {
  private:
   pin::Model model_;
   pin::Data data_;
-  pin::FrameIndex fid_ = 0, fid_first_ = 0;
+  pin::FrameIndex fid_ = 0, fid_first_ = 0, tip_fid_ = 0;
   Eigen::Index n_ = 0;
   Mode mode_;
   double sing_tol_, lam2_;

@@ -79,6 +79,19 @@ def test_spring_length_follows_eq_2_27_over_the_whole_range():
         close(T.p, robot.fkine(q)[:3, 3], 1e-12)
 
 
+def test_terms_of_another_frame_leave_it_alone_and_follow_the_tip():
+    ra, rb = rx160(), rx160()
+    A, B = ModelTerms(ra, "flange"), native.NativeModelTerms(rb, "flange")
+    for q, qd, f_e in states(3):
+        ra.set_tool_length(0.2 + 0.01 * q[0])
+        rb.set_tool_length(0.2 + 0.01 * q[0])
+        A.update(q, qd, f_e)
+        B.update(q, qd, f_e)
+        for k in ("J", "Jdqd", "p", "R", "V"):
+            close(getattr(A, k), getattr(B, k), 1e-12)
+        close(A.frame_pose("tip"), B.frame_pose("tip"), 1e-12)
+
+
 def test_a_tip_length_set_elsewhere_is_seen():
     robot = rx160()
     T = native.NativeModelTerms(robot, spring_tool=False)
@@ -210,7 +223,7 @@ def test_task_space_kernels_equal_python(kind, orientation, frame_rot):
         X = rx160().fkine(q)
         ref = dict(p=X[:3, 3] + RNG.uniform(-0.01, 0.01, 3), R=X[:3, :3] @ exp3(RNG.uniform(-0.05, 0.05, 3)),
                    v=RNG.uniform(-0.05, 0.05, 6), a=RNG.uniform(-0.5, 0.5, 6),
-                   f_d=np.array([0, 30.0, 0, 0, 0, 0]), S=S, R_WC=R_C if frame_rot else None)
+                   f_d=np.array([0, 80.0, 0, 0, 0, 0]), S=S, R_WC=R_C if frame_rot else None)
         m = Measurement(0.004 * k, q, qd, f_e)
         tau_py = py_ctl.step(m, Reference(**ref))
         tau_c = c_ctl.step(Measurement(0.004 * k, q, qd, f_e), Reference(**ref))

@@ -114,7 +114,8 @@ class NativeModelTerms(_native_base()):
                "p": np.zeros(3), "R": np.eye(3, order="F")}
         joints, frames, armature, gravity = model_spec(robot.model)
         names = [f[0] for f in frames]
-        tip = robot._tip_translation if "tip" in robot.frame_ids else None
+        # the robot's tip frame follows its tool length (set here by the spring, or elsewhere by the user)
+        tip = (names.index("tip"), robot._tip_translation) if "tip" in names else None
         super().__init__(joints, frames, armature, gravity, MODES[mode], names.index(frame), float(sing_tol),
                          float(dls_damping), out, tip, _spring(robot) if spring_tool and mode in ("task", "pose") else None)
         for k, v in out.items():
