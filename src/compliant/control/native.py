@@ -190,9 +190,11 @@ def kernel(name: str, *args):
 class JointKernel:
     """The compiled step of `JointPID` / `JointComputedTorque` (eq. 3.1, Fig. 3.4), or a no-op without it.
 
-    `step(T, m, r, state)` returns the torque, or None when this cycle must
-    take the Python path (Python terms given in `m.terms`, terms of a mode
+    `step(terms, m, r, state)` (`terms`: the controller's own, updated from m
+    unless `m.terms` is given) returns the torque, or None when this cycle
+    must take the Python path (Python terms in `m.terms`, terms of a mode
     that lacks what h_hat needs, a compensation term the kernel cannot hold).
+    `run_own(m, r, state)` is the common call, bound once per gains.
     """
 
     _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity", "pose")}
