@@ -51,8 +51,10 @@ namespace py = pybind11;
 namespace pin = pinocchio;
 
 using Vec = Eigen::VectorXd;
-// hot-path joint vectors: dynamic size up to 12 joints, stored inline (no heap allocation per cycle)
-using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1>;
+// hot-path joint vectors: dynamic size up to kMaxJoints, stored inline (no heap allocation per cycle);
+// Terms refuses larger models, so no VecN can overflow (NDEBUG removes Eigen's own size checks)
+constexpr Eigen::Index kMaxJoints = 12;
+using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxJoints, 1>;
 using Vec3 = Eigen::Vector3d;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat3 = Eigen::Matrix3d;
@@ -108,15 +110,20 @@ const py::detail::PyArray_Proxy* array_of(py::handle h, int nd, py::ssize_t d0, 
   }
   const auto* a = py::detail::array_proxy(h.ptr());
   const auto* d = py::detail::array_descriptor_proxy(a->descr);
+  constexpr int kAligned = 0x0100;  // NPY_ARRAY_ALIGNED
   const bool ok = d->type_num == py::detail::npy_api::NPY_DOUBLE_ && d->byteorder != '>' && a->nd == nd &&
-                  a->dimensions[0] == d0 && (nd == 1 || a->dimensions[1] == d1) &&
+                  a->dimensions[0] == d0 && (nd == 1 || a->dimensions[1] == d1) && (a->flags & kAligned) &&
                   (!contiguous || (a->flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_)) &&
                   (!write || (a->flags & py::detail::npy_api::NPY_ARRAY_WRITEABLE_));
   if (!ok) {
+    const py::object arr = py::reinterpret_borrow<py::object>(h);
     throw py::value_error(std::string("compiled control: ") + py::str(what).cast<std::string>() +
                           " must be a float64 array of shape (" + std::to_string(d0) +
-                          (nd == 2 ? ", " + std::to_string(d1) : std::string()) + ")" +
-                          (write ? ", contiguous and writeable" : ""));
+                          (nd == 2 ? ", " + std::to_string(d1) : std::string(",")) + ")" +
+                          (write ? ", contiguous and writeable" : "") + "; got dtype " +
+                          py::str(arr.attr("dtype")).cast<std::string>() + ", shape " +
+                          py::str(arr.attr("shape")).cast<std::string>() +
+                          (write && !(a->flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_) ? ", not contiguous" : ""));
   }
   return a;
 }
@@ -155,21 +162,28 @@ Mat3 mat3_of(py::handle o, PyObject* attr) {
   return R;
 }
 Mat3 mat3(py::handle obj, PyObject* attr) { return mat3_of(get(obj, attr), attr); }
-// a writeable integrator of the controller state, in place
-Eigen::Map<Vec> state_vec(py::handle state, PyObject* attr, Eigen::Index n) {
-  py::object o = get(state, attr);  // the state object keeps the array alive
-  return Eigen::Map<Vec>(data_of(o, 1, n, 0, true, attr), n);
+// a writeable integrator of the controller state, in place (holds the array while it is used)
+struct StateVec {
+  py::object array;
+  Eigen::Map<Vec> v;
+};
+StateVec state_vec(py::handle state, PyObject* attr, Eigen::Index n) {
+  py::object o = get(state, attr);
+  double* d = data_of(o, 1, n, 0, true, attr);
+  return StateVec{std::move(o), Eigen::Map<Vec>(d, n)};
 }
 bool seq_is_xyz(py::handle state) {
   py::object s = get(state, N().euler_seq);
   return PyUnicode_Check(s.ptr()) && PyUnicode_CompareWithASCIIString(s.ptr(), "XYZ") == 0;
 }
-void count_step(py::handle state) {
+void count_step(py::handle state) {  // state.k += 1 (any number, as the Python step)
   py::object k = get(state, N().k);
-  const long v = PyLong_AsLong(k.ptr());
-  if (v == -1 && PyErr_Occurred()) throw py::error_already_set();
-  py::object nk = py::reinterpret_steal<py::object>(PyLong_FromLong(v + 1));
-  if (PyObject_SetAttr(state.ptr(), N().k, nk.ptr()) != 0) throw py::error_already_set();
+  static PyObject* const one = PyLong_FromLong(1);
+  PyObject* nk = PyNumber_Add(k.ptr(), one);
+  if (nk == nullptr) throw py::error_already_set();
+  const int rc = PyObject_SetAttr(state.ptr(), N().k, nk);
+  Py_DECREF(nk);
+  if (rc != 0) throw py::error_already_set();
 }
 
 // a new 1-D float64 array holding v (cheaper than pybind11's Eigen return path, which wraps a heap copy)
@@ -235,6 +249,9 @@ class Terms {
       Mat3 I = t[6].cast<RMat3>();
       pin::JointIndex jid;
       const std::string name = "j" + std::to_string(model_.njoints);
+      if (kind.find("Unaligned") != std::string::npos && !(axis.norm() > 0.0))
+        throw std::invalid_argument("compiled terms: joint " + std::to_string(model_.njoints) + " (" + kind +
+                                    ") has a zero axis");
       if (kind == "JointModelRX") jid = model_.addJoint(parent, pin::JointModelRX(), se3(X), name);
       else if (kind == "JointModelRY") jid = model_.addJoint(parent, pin::JointModelRY(), se3(X), name);
       else if (kind == "JointModelRZ") jid = model_.addJoint(parent, pin::JointModelRZ(), se3(X), name);
@@ -249,6 +266,9 @@ class Terms {
       model_.appendBodyToJoint(jid, pin::Inertia(mass, lever, I), pin::SE3::Identity());
     }
     n_ = model_.nv;
+    if (n_ > kMaxJoints)
+      throw std::invalid_argument("compiled terms: " + std::to_string(n_) + " joints; the compiled cycle holds at most " +
+                                  std::to_string(kMaxJoints) + " (use backend='python')");
     if (armature.size() != n_) throw std::invalid_argument("armature must have one value per joint");
     model_.armature = armature;
     model_.gravity.linear(gravity);
@@ -278,14 +298,15 @@ class Terms {
     a = arr("R"); new (&R) Eigen::Map<Mat3>(buffer(a, {3, 3}, true, "R"));
     J.setZero();
 
-    // the robot's tip translation (a view into the Python model's frame): read every cycle, written by the spring
+    // the robot's tool length (Robot.tool_length): read every cycle into the tip frame; the spring sets it
+    // through Robot.set_tool_length, which validates it and moves the Python model's tip too
     if (!tip_translation.is_none()) {
       auto t = tip_translation.cast<py::tuple>();
       const int k = t[0].cast<int>();
       if (k < 0 || k >= static_cast<int>(py::len(frames))) throw std::invalid_argument("tip frame index out of range");
       tip_fid_ = static_cast<pin::FrameIndex>(fid_first_ + k);
-      tip_ = t[1].cast<py::array>();
-      tip_z_ = buffer(tip_, {3}, false, "tip_translation") + 2;
+      robot_ = t[1];
+      has_tip_ = true;
     }
     if (!spring.is_none()) {
       auto s = spring.cast<py::tuple>();
@@ -294,17 +315,35 @@ class Terms {
       spring_.c = s[1].cast<std::vector<double>>();
       spring_.clamp_f = s[2].cast<double>();
       spring_.clamp_len = s[3].cast<double>();
-      robot_ = s[4];  // its _tool_length follows the spring, as Robot.set_tool_length does
-      if (spring_.c.empty() || tip_z_ == nullptr) throw std::invalid_argument("spring tool needs coefficients and the tip");
+      if (spring_.c.empty() || !has_tip_) throw std::invalid_argument("spring tool needs coefficients and the tip");
     }
   }
 
   int n() const { return static_cast<int>(n_); }
   Mode mode() const { return mode_; }
+  bool spring_on() const { return spring_.on; }
+
+  double tool_length() const {
+    static PyObject* const attr = PyUnicode_InternFromString("_tool_length");
+    py::object v = get(robot_, attr);
+    const double L = PyFloat_AsDouble(v.ptr());
+    if (L == -1.0 && PyErr_Occurred()) throw py::error_already_set();
+    return L;
+  }
+
+  void set_tool_length(double L) const {
+    static PyObject* const name = PyUnicode_InternFromString("set_tool_length");
+    py::object v = py::float_(L);
+    PyObject* r = PyObject_CallMethodObjArgs(robot_.ptr(), name, v.ptr(), nullptr);
+    if (r == nullptr) throw py::error_already_set();
+    Py_DECREF(r);
+  }
 
   template <class VQ, class VD>
   void update(const VQ& q_in, const VD& qd_in, const Vec6* f_e) {
-    if (q_in.size() != n_ || qd_in.size() != n_) throw std::invalid_argument("q and qd must have n entries");
+    if (q_in.size() != n_ || qd_in.size() != n_)
+      throw std::invalid_argument("compiled terms: q and qd need " + std::to_string(n_) + " entries, got " +
+                                  std::to_string(q_in.size()) + " and " + std::to_string(qd_in.size()));
     q = q_in;
     qd = qd_in;
     if (mode_ == GRAVITY) {
@@ -328,14 +367,9 @@ class Terms {
       const Vec6& f = *f_e;
       const double f_ax = z[0] * f[0] + z[1] * f[1] + z[2] * f[2];
       const double L = spring_.length(f_ax);
-      if (L != *tip_z_) {
-        *tip_z_ = L;
-        static PyObject* const attr = PyUnicode_InternFromString("_tool_length");
-        py::object v = py::float_(L);
-        if (PyObject_SetAttr(robot_.ptr(), attr, v.ptr()) != 0) throw py::error_already_set();
-      }
+      if (L != tool_length()) set_tool_length(L);  // as ModelTerms does (a NaN force raises there)
     }
-    if (tip_z_ != nullptr) model_.frames[tip_fid_].placement.translation()[2] = *tip_z_;  // the robot's tool length
+    if (has_tip_) model_.frames[tip_fid_].placement.translation()[2] = tool_length();
     const pin::SE3& oMf = pin::updateFramePlacement(model_, data_, fid_);
     p = oMf.translation();
     R = oMf.rotation();
@@ -368,7 +402,7 @@ class Terms {
   RMat4 frame_pose(int k) {  // pose of frames[k] at the state of the last update (task mode)
     const auto fid = static_cast<pin::FrameIndex>(fid_first_ + k);
     if (k < 0 || fid >= static_cast<pin::FrameIndex>(model_.nframes)) throw std::out_of_range("frame index");
-    if (tip_z_ != nullptr) model_.frames[tip_fid_].placement.translation()[2] = *tip_z_;
+    if (has_tip_) model_.frames[tip_fid_].placement.translation()[2] = tool_length();
     RMat4 X = pin::updateFramePlacement(model_, data_, fid).toHomogeneousMatrix();
     return X;
   }
@@ -390,10 +424,9 @@ class Terms {
   Mode mode_;
   double sing_tol_, lam2_;
   py::dict keep_;
-  py::array tip_;
-  double* tip_z_ = nullptr;
+  bool has_tip_ = false;
   Spring spring_;
-  py::object robot_;
+  py::object robot_;  // the Python Robot whose tool length the tip follows
 };
 
 // ---------------------------------------------------------------------------- Comp (h_hat)
@@ -401,6 +434,7 @@ class Comp {
  public:
   Comp(bool gravity, bool coriolis, bool contact, py::object friction, py::object balancer, int n)
       : gravity_(gravity), coriolis_(coriolis), contact_(contact), n_(n) {
+    if (n < 1 || n > kMaxJoints) throw std::invalid_argument("compiled h_hat: n must be 1.." + std::to_string(kMaxJoints));
     if (!friction.is_none()) {  // (Fc, dF, inv_vs, delta, Fv, c56, inv_smooth)
       auto t = friction.cast<py::tuple>();
       fr_ = true;
@@ -428,6 +462,9 @@ class Comp {
   bool needs_jacobian() const { return contact_; }
 
   VecN torque(const Terms& T, const Vec6& f_e) const {
+    if (T.n() != n_)
+      throw std::invalid_argument("compiled h_hat: built for " + std::to_string(n_) + " joints, terms have " +
+                                  std::to_string(T.n()));
     VecN out(n_);
     if (gravity_ && coriolis_) out = T.h;
     else if (gravity_) out = T.g;
@@ -629,6 +666,8 @@ struct TaskStart {
 
 std::optional<TaskStart> start(Terms& T, py::handle m, py::handle r, py::handle st, bool update, const TaskOpts& o,
                                bool need_fd, bool need_S) {
+  if (T.n() != 6) throw std::invalid_argument("compiled task-space law: terms of " + std::to_string(T.n()) +
+                                              " joints; J must be 6 x 6");
   if (!prepare(T, m, st, update, o, true)) return std::nullopt;
   std::optional<TaskStart> s(std::in_place, TaskStart{TaskIn(m, r, need_fd, need_S), Vec6(), Vec6()});
   if (!pose_error(s->in.p, s->in.R, T, o.rotvec, o.switch_below, s->e)) return std::nullopt;
@@ -650,7 +689,8 @@ class Parallel : public Own {  // eqs. 3.12-3.16, control/parallel.py
     const TaskIn& in = s->in;
     const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
-    auto i_f = state_vec(st, N().i_f, 6);
+    auto i_f_held = state_vec(st, N().i_f, 6);
+    auto& i_f = i_f_held.v;
     const Vec6 w_x = gi_.times(gi_.B.cwiseProduct(C.toC(ed)) + gi_.K.cwiseProduct(C.toC(e)));  // eq. 3.13
     const Vec6 fd = C.toC(in.f_d);
     const Vec6 ef = fd - C.toC(in.f_e);
@@ -703,7 +743,8 @@ class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
     const CFrame& C = in.C;
     const Vec6& S = in.S;
     const Vec6 nS = Vec6::Ones() - S;
-    auto i_f = state_vec(st, N().i_f, 6);
+    auto i_f_held = state_vec(st, N().i_f, 6);
+    auto& i_f = i_f_held.v;
     const Vec6 uC = C.toC(in.a) + kp_.cwiseProduct(C.toC(e)) + kd_.cwiseProduct(C.toC(ed));  // eq. 3.5
     Vec6 y;
     if (jdot_selected_) y = T.solve_J(C.toW(S.cwiseProduct(uC - C.toC(T.Jdqd))));
@@ -734,7 +775,8 @@ class Force : public Own {  // eq. 3.3, control/force.py
     prepare(T, m, st, update, o_, false);
     const Vec6 f_d = vec<6>(r, N().f_d), f_e = vec<6>(m, N().f_e);
     const CFrame C(get(r, N().R_WC));
-    auto i_f = state_vec(st, N().i_f, 6);
+    auto i_f_held = state_vec(st, N().i_f, 6);
+    auto& i_f = i_f_held.v;
     const Vec6 fd = C.toC(f_d);
     const Vec6 ef = fd - C.toC(f_e);
     integrate(i_f, o_.dt, ef, g_.lim, g_.clamped);
@@ -761,7 +803,8 @@ class TaskPD : public Own {
     const TaskIn& in = s->in;
     const Vec6 &e = s->e, &ed = s->ed;
     const CFrame& C = in.C;
-    auto i_x = state_vec(st, N().i_x, 6);
+    auto i_x_held = state_vec(st, N().i_x, 6);
+    auto& i_x = i_x_held.v;
     if (!ct_) {  // tau = J^T [K_P e + K_D ed + K_I int e] + h_hat
       const Vec6 eC = C.toC(e), edC = C.toC(ed);
       integrate(i_x, o_.dt, eC, g_.lim, g_.clamped);
@@ -800,27 +843,36 @@ class TaskPD : public Own {
 // joint PID (eq. 3.1, control/joint_pid.py) and joint computed torque (Fig. 3.4, control/computed_torque.py)
 class JointPD : public Own {
  public:
-  JointPD(py::object gains, bool computed_torque, double dt) : g_(pid_gains(gains)), ct_(computed_torque), dt_(dt) {}
+  JointPD(py::object gains, bool computed_torque, double dt) : g_(pid_gains(gains)), ct_(computed_torque), dt_(dt) {
+    if (g_.kp.size() > kMaxJoints)
+      throw std::invalid_argument("compiled joint law: at most " + std::to_string(kMaxJoints) + " joints");
+  }
   // T and comp None: the bare eq. 3.1
   py::object run(Terms* T, const Comp* comp, py::handle m, py::handle r, py::handle st, bool update) const {
     const Eigen::Index n = g_.kp.size();
+    if (T != nullptr && T->n() != n)
+      throw std::invalid_argument("compiled joint law: gains for " + std::to_string(n) + " joints, terms have " +
+                                  std::to_string(T->n()));
+    if (T != nullptr && comp == nullptr) throw std::logic_error("compiled joint law: terms without h_hat");
     const VecN q = vecn(m, N().q, n), qd = vecn(m, N().qd, n);
     const Vec6 f_e = vec<6>(m, N().f_e);
     if (T != nullptr && update) T->update(q, qd, &f_e);
     const VecN q_d = vecn(r, N().q, n), qd_d = vecn(r, N().qd, n);
-    auto i_q = state_vec(st, N().i_q, n);
+    const VecN qdd_d = ct_ ? vecn(r, N().qdd, n) : VecN::Zero(n);  // every input read before the state moves
+    auto i_q_held = state_vec(st, N().i_q, n);
+    auto& i_q = i_q_held.v;
     const VecN e = q_d - q;
     integrate(i_q, dt_, e, g_.lim, g_.clamped);
-    count_step(st);
+    VecN tau;
     if (ct_) {  // M [qdd_d + K_D (qd_d - qd) + K_P e + K_I int e] + h_hat
-      const VecN qdd_d = vecn(r, N().qdd, n);
       const VecN u = qdd_d + g_.kd.cwiseProduct(qd_d - qd) + g_.kp.cwiseProduct(e) + g_.ki.cwiseProduct(VecN(i_q));
-      VecN tau = comp->torque(*T, f_e);
+      tau = comp->torque(*T, f_e);
       tau.noalias() += T->M.selfadjointView<Eigen::Upper>() * u;
-      return out(tau);
+    } else {
+      tau = g_.kp.cwiseProduct(e) + g_.kd.cwiseProduct(qd_d - qd) + g_.ki.cwiseProduct(VecN(i_q));
+      if (T != nullptr) tau += comp->torque(*T, f_e);
     }
-    VecN tau = g_.kp.cwiseProduct(e) + g_.kd.cwiseProduct(qd_d - qd) + g_.ki.cwiseProduct(VecN(i_q));
-    if (T != nullptr) tau += comp->torque(*T, f_e);
+    count_step(st);
     return out(tau);
   }
 
@@ -850,10 +902,13 @@ PYBIND11_MODULE(_native, m) {
                     py::object, py::object>())
       .def("_update",
            [](Terms& T, const CRefV& q, const CRefV& qd, py::object f_e) {
-             if (f_e.is_none()) {
+             if (f_e.is_none() || !T.spring_on()) {  // f_e only sets the spring tool's length, as in ModelTerms
                T.update(q, qd, nullptr);
              } else {
-               const Vec6 f = f_e.cast<V6>();
+               static PyObject* const what = PyUnicode_InternFromString("f_e");
+               const auto* a = array_of(f_e, 1, 6, 0, false, false, what);
+               Vec6 f;
+               for (int i = 0; i < 6; ++i) f[i] = at(a, i);
                T.update(q, qd, &f);
              }
            })

@@ -10,6 +10,7 @@ agree. CI sets COMPLIANT_REQUIRE_NATIVE=1, so a build that silently lost the
 extension fails here instead of skipping.
 """
 
+import math
 import os
 
 import numpy as np
@@ -202,9 +203,9 @@ def controllers(kind, backend, orientation, frame_rot):
         return ForceControl(r, {"kfp": [0.5] * 6, "kfi": [4.0] * 6, "kfd": [30.0] * 6, "fi_limit": [2.0] * 6}, **kw)
     if kind == "task_pid":
         return TaskPID(r, {"kp": [4000] * 3 + [300] * 3, "kd": [90] * 3 + [8] * 3, "ki": [50] * 6,
-                           "i_limit": [1e-3] * 6}, **kw)
+                           "i_limit": [1e-4] * 6}, **kw)
     if kind == "task_ct":
-        return TaskComputedTorque(r, {"kp": [400] * 6, "kd": [40] * 6, "ki": [100] * 6, "i_limit": [1e-3] * 6}, **kw)
+        return TaskComputedTorque(r, {"kp": [400] * 6, "kd": [40] * 6, "ki": [100] * 6, "i_limit": [1e-4] * 6}, **kw)
     raise AssertionError(kind)
 
 
@@ -218,10 +219,22 @@ def test_task_space_kernels_equal_python(kind, orientation, frame_rot):
     py_ctl = controllers(kind, "python", orientation, frame_rot)
     c_ctl = controllers(kind, "compiled", orientation, frame_rot)
     assert type(c_ctl.terms) is native.NativeModelTerms and c_ctl._kernel is not None
+
+    python_step, python_cycles = c_ctl._step, []
+
+    def only_where_declined(T, m, r):  # the Python path only near the XYZ lock (or on another Euler set)
+        near_lock = math.hypot(T.R[0, 0], T.R[0, 1]) < c_ctl.pose_error.switch_below
+        if orientation == "rotvec" or kind == "force" or not (near_lock or c_ctl.state.euler_seq != "XYZ"):
+            raise AssertionError("the compiled controller took the Python path on a cycle its kernel covers")
+        python_cycles.append(1)
+        return python_step(T, m, r)
+
+    c_ctl._step = only_where_declined
     S = np.array([1, 0, 1, 1, 1, 1.0])
     for k, (q, qd, f_e) in enumerate(states(12)):
         X = rx160().fkine(q)
-        ref = dict(p=X[:3, 3] + RNG.uniform(-0.01, 0.01, 3), R=X[:3, :3] @ exp3(RNG.uniform(-0.05, 0.05, 3)),
+        # a position error of one sign (8 +- 2 mm) winds the pose integrals up to their clamp
+        ref = dict(p=X[:3, 3] + 0.008 + RNG.uniform(-0.002, 0.002, 3), R=X[:3, :3] @ exp3(RNG.uniform(-0.05, 0.05, 3)),
                    v=RNG.uniform(-0.05, 0.05, 6), a=RNG.uniform(-0.5, 0.5, 6),
                    f_d=np.array([0, 80.0, 0, 0, 0, 0]), S=S, R_WC=R_C if frame_rot else None)
         m = Measurement(0.004 * k, q, qd, f_e)
@@ -231,8 +244,11 @@ def test_task_space_kernels_equal_python(kind, orientation, frame_rot):
         for name in ("i_q", "i_x", "i_f"):
             close(getattr(py_ctl.state, name), getattr(c_ctl.state, name), 1e-12)
         assert py_ctl.state.k == c_ctl.state.k == k + 1
+    assert len(python_cycles) <= 4  # most cycles ran in the kernel
     if kind in ("parallel", "hybrid", "force"):  # the clamp was reached and applied alike
         assert np.any(np.abs(c_ctl.state.i_f) >= 0.05 - 1e-15)
+    if kind in ("task_pid", "task_ct"):
+        assert np.any(np.abs(c_ctl.state.i_x) >= 1e-4 - 1e-18)
 
 
 def test_kernel_uses_shared_terms_given_in_the_measurement():
@@ -269,6 +285,16 @@ def test_gimbal_lock_falls_back_to_python_and_switches_the_set():
         tau_c = c_ctl.step(Measurement(0.0, q_lock, qd, f_e), Reference(**ref))
         close(tau_py, tau_c, 1e-9)
     assert c_ctl.state.euler_seq == py_ctl.state.euler_seq != "XYZ"
+    assert c_ctl.state.k == py_ctl.state.k == 3
+    # back clear of the lock: the Python step returns to the XYZ set, then the kernel takes the cycles again
+    X = r0.fkine(q)
+    for _ in range(2):
+        ref = dict(p=X[:3, 3], R=X[:3, :3])
+        close(py_ctl.step(Measurement(0.0, q, np.zeros(6), np.zeros(6)), Reference(**ref)),
+              c_ctl.step(Measurement(0.0, q, np.zeros(6), np.zeros(6)), Reference(**ref)), 1e-9)
+    assert c_ctl.state.euler_seq == "XYZ"
+    c_ctl._step = lambda *a: pytest.fail("the kernel did not take the cycle back")
+    c_ctl.step(Measurement(0.0, q, np.zeros(6), np.zeros(6)), Reference(p=X[:3, 3], R=X[:3, :3]))
 
 
 def test_callable_compensation_runs_the_python_law():
@@ -305,20 +331,21 @@ def test_joint_kernels_equal_python(ct, comp_kind):
         r = rx160()
         comp = {"full": Compensation(r), "no_contact": Compensation(r, contact=False),
                 "gravity": Compensation.gravity_only(r), "none": Compensation.none(r)}[comp_kind]
-        gains = {"kp": [400.0] * 6, "kd": [40.0] * 6, "ki": [30.0] * 6, "i_limit": [2e-3] * 6}
+        gains = {"kp": [400.0] * 6, "kd": [40.0] * 6, "ki": [30.0] * 6, "i_limit": [1e-4] * 6}
         if ct:
             return JointComputedTorque(r, gains, compensation=comp, backend=backend)
-        return JointPID(r, {"kp": [9000.0] * 6, "kd": [300.0] * 6, "ki": [500.0] * 6, "i_limit": [2e-3] * 6},
+        return JointPID(r, {"kp": [9000.0] * 6, "kd": [300.0] * 6, "ki": [500.0] * 6, "i_limit": [1e-4] * 6},
                         compensation=comp, backend=backend)
 
     a, b = make("compiled"), make("python")
     assert a._native.k is not None
     for k, (q, qd, f_e) in enumerate(states(6)):
-        ref = Reference.joint(q + RNG.uniform(-0.02, 0.02, 6), RNG.uniform(-0.1, 0.1, 6), RNG.uniform(-1, 1, 6))
+        # a joint error of one sign (0.02 +- 0.005 rad) winds the integrals up to their clamp
+        ref = Reference.joint(q + 0.02 + RNG.uniform(-0.005, 0.005, 6), RNG.uniform(-0.1, 0.1, 6), RNG.uniform(-1, 1, 6))
         close(a.step(Measurement(0, q, qd, f_e), ref), b.step(Measurement(0, q, qd, f_e), ref), 1e-9)
         close(a.state.i_q, b.state.i_q, 1e-12)
         assert a.state.k == b.state.k == k + 1
-
+    assert np.any(np.abs(a.state.i_q) >= 1e-4 - 1e-18)  # the clamp was reached
 
 def test_joint_kernel_with_shared_joint_terms():
     r2 = rx160l()
@@ -332,9 +359,14 @@ def test_joint_kernel_with_shared_joint_terms():
     m.terms = T.update(q, qd)
     ref = Reference.joint(q + 0.01)
     close(a.step(m, ref), b.step(Measurement(0, q, qd, f_e), ref), 1e-9)
-    # gravity-only terms cannot serve computed torque (no M): the Python path takes it, with the controller's terms
+    # gravity-only terms cannot serve computed torque (no M): refused, on the compiled and the Python path
     m.terms = native.NativeModelTerms(r2, mode="gravity").update(q, qd)
-    assert a._native.step(a.terms, m, ref, a.state) is None
+    with pytest.raises(ConfigError, match="mode 'gravity'"):
+        a.step(m, ref)
+    b_py = JointComputedTorque(r2, {"kp": [400.0] * 6, "kd": [40.0] * 6}, compensation=Compensation(r2, contact=False),
+                               backend="python")
+    with pytest.raises(ConfigError, match="mode 'gravity'"):
+        b_py.step(m, ref)
 
 
 def test_inputs_of_any_memory_order_and_bad_inputs_named():
@@ -349,8 +381,128 @@ def test_inputs_of_any_memory_order_and_bad_inputs_named():
     close(a.step(Measurement(0, q, qd, f_e), ra), b.step(Measurement(0, q, qd, f_e), rb), 1e-9)
     bad = Measurement(0, q, qd, f_e)
     bad.f_e = np.zeros(5)
-    with pytest.raises(ValueError, match=r"f_e must be a float64 array of shape \(6\)"):
+    with pytest.raises(ValueError, match=r"f_e must be a float64 array of shape \(6,\); got dtype float64, shape \(5,\)"):
         a.step(bad, rb)
     a.state.i_f = np.zeros(12)[::2]  # not contiguous: the kernel writes the integrator in place
     with pytest.raises(ValueError, match="i_f .*contiguous and writeable"):
         a.step(Measurement(0, q, qd, f_e), rb)
+
+
+
+def _dh_arm(n):
+    """An n-joint planar-ish revolute arm from modified DH (for the size limits)."""
+    from compliant.robots.dh import DHRow, JointLimits
+    from compliant.robots.model import LinkInertial, Robot
+
+    dh = [DHRow(a=0.1, alpha=0.0 if i % 2 else np.pi / 2, d=0.05) for i in range(n)]
+    links = [LinkInertial(mass=1.0, com=np.array([0.05, 0, 0]), inertia=np.eye(3) * 0.01) for _ in range(n)]
+    return Robot.from_dh(f"arm{n}", dh, links, JointLimits.unbounded(n))
+
+
+def test_arms_beyond_the_compiled_size_run_in_python():
+    big = _dh_arm(native.MAX_JOINTS + 1)
+    assert "at most 12" in native.unsupported(big)
+    with pytest.raises(ConfigError, match="at most 12"):
+        JointPID(big, {"kp": [100.0] * big.n, "kd": [1.0] * big.n}, compensation=Compensation.gravity_only(big),
+                 backend="compiled")
+    auto = JointPID(big, {"kp": [100.0] * big.n, "kd": [1.0] * big.n}, backend="auto")
+    assert auto._native.k is None  # the Python law
+    q = np.full(big.n, 0.1)
+    tau = auto.step(Measurement(0, q, np.zeros(big.n), np.zeros(6)), Reference.joint(q + 0.01))
+    assert tau.shape == (big.n,) and np.allclose(tau, 1.0)
+    ok = _dh_arm(native.MAX_JOINTS)
+    a = JointPID(ok, {"kp": [100.0] * ok.n, "kd": [1.0] * ok.n}, compensation=Compensation.gravity_only(ok))
+    b = JointPID(_dh_arm(native.MAX_JOINTS), {"kp": [100.0] * ok.n, "kd": [1.0] * ok.n},
+                 compensation=Compensation.gravity_only(_dh_arm(native.MAX_JOINTS)), backend="python")
+    q = np.linspace(-0.5, 0.5, ok.n)
+    close(a.step(Measurement(0, q, np.zeros(ok.n), np.zeros(6)), Reference.joint(q + 0.02)),
+          b.step(Measurement(0, q, np.zeros(ok.n), np.zeros(6)), Reference.joint(q + 0.02)), 1e-9)
+
+
+def test_unaligned_joints_are_built_with_their_axes():
+    import pinocchio as pin
+
+    m = pin.Model()
+    j1 = m.addJoint(0, pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])), pin.SE3.Identity(), "r")
+    m.appendBodyToJoint(j1, pin.Inertia(2.0, np.array([0.1, 0.0, 0.2]), np.diag([0.1, 0.2, 0.3])), pin.SE3.Identity())
+    X = pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.1]))
+    j2 = m.addJoint(j1, pin.JointModelPrismaticUnaligned(np.array([0.6, 0.0, 0.8])), X, "p")
+    m.appendBodyToJoint(j2, pin.Inertia(1.0, np.array([0.0, 0.1, 0.0]), np.diag([0.05, 0.05, 0.05])),
+                        pin.SE3.Identity())
+    m.addFrame(pin.Frame("tip", j2, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1])), pin.FrameType.OP_FRAME))
+    joints, frames, arm, grav = native.model_spec(m)
+    assert np.allclose(joints[0][1], [0.0, 0.6, 0.8]) and np.allclose(joints[1][1], [0.6, 0.0, 0.8])
+    out = {"M": np.zeros((2, 2), order="F"), "h": np.zeros(2), "g": np.zeros(2), "q": np.zeros(2), "qd": np.zeros(2),
+           "J": np.zeros((6, 2), order="F"), "Jdqd": np.zeros(6), "V": np.zeros(6), "p": np.zeros(3),
+           "R": np.eye(3, order="F")}
+    T = native._native.Terms(joints, frames, arm, grav, 0, 0, 1e-5, 1e-2, out, None, None)
+    q, qd = np.array([0.4, 0.05]), np.array([0.3, -0.2])
+    T._update(q, qd, None)
+    d = m.createData()
+    pin.computeAllTerms(m, d, q, qd)
+    fid = m.getFrameId("tip")
+    close(np.triu(out["M"]), np.triu(d.M), 1e-12)
+    close(out["h"], d.nle, 1e-12)
+    close(out["g"], d.g, 1e-12)
+    close(out["J"], pin.getFrameJacobian(m, d, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED), 1e-12)
+    close(out["p"], pin.updateFramePlacement(m, d, fid).translation, 1e-12)
+
+
+def test_wrong_terms_and_bad_values_are_refused_by_name():
+    a = controllers("parallel", "compiled", "euler", False)
+    q, qd, f_e = next(states(1))
+    X = rx160().fkine(q)
+    r = Reference(p=X[:3, 3], R=X[:3, :3], f_d=[0, 20, 0, 0, 0, 0])
+    m = Measurement(0, q, qd, f_e)
+    m.terms = native.NativeModelTerms(rx160(), mode="pose").update(q, qd)
+    with pytest.raises(ConfigError, match="mode 'pose'.*mode 'task'"):
+        a.step(m, r)
+    p_ctl = controllers("parallel", "python", "euler", False)
+    with pytest.raises(ConfigError, match="mode 'pose'"):
+        p_ctl.step(m, r)
+    m.terms = None
+    m.f_e = np.zeros(6, dtype=int)
+    with pytest.raises(ValueError, match="f_e must be a float64 array of shape \\(6,\\); got dtype int"):
+        a.step(m, r)
+    # a NaN force cannot become a NaN tool length (Robot.set_tool_length refuses it, as on the Python path)
+    from compliant.errors import ShapeError
+
+    robot = rx160()
+    T = native.NativeModelTerms(robot)
+    z = robot.fkine(q, "flange")[:3, 2]
+    with pytest.raises(ShapeError, match="tool length"):
+        T.update(q, qd, np.concatenate([np.full(3, np.nan) * z, np.zeros(3)]))
+    assert np.isfinite(robot.tool_length)
+    # terms of another arm size
+    j = JointComputedTorque(rx160(), {"kp": [400.0] * 6, "kd": [40.0] * 6}, backend="compiled")
+    m7 = Measurement(0, np.zeros(7), np.zeros(7), np.zeros(6))
+    m7.terms = native.NativeModelTerms(_dh_arm(7), mode="task", spring_tool=False).update(np.zeros(7), np.zeros(7))
+    with pytest.raises(ValueError, match="6 joints, terms have 7"):
+        j.step(m7, Reference.joint(np.zeros(7)))
+
+
+def test_replaced_attributes_rebuild_the_kernel():
+    a = controllers("parallel", "compiled", "euler", False)
+    b = controllers("parallel", "python", "euler", False)
+    from compliant.control import PoseError
+
+    for c in (a, b):
+        c.period_s = 0.001
+        c.pose_error = PoseError("rotvec")
+        c.comp = Compensation(c.robot, friction=False)
+    assert a._kernel is not None
+    for q, qd, f_e in states(3):
+        X = rx160().fkine(q)
+        ref = dict(p=X[:3, 3] + 0.002, R=X[:3, :3] @ exp3(np.array([0.01, 0, 0])), f_d=[0, 25, 0, 0, 0, 0])
+        close(a.step(Measurement(0, q, qd, f_e), Reference(**ref)), b.step(Measurement(0, q, qd, f_e), Reference(**ref)),
+              1e-9)
+        close(a.state.i_f, b.state.i_f, 1e-12)
+    ja = JointPID(rx160(), {"kp": [900.0] * 6, "kd": [30.0] * 6, "ki": [50.0] * 6}, backend="compiled")
+    jb = JointPID(rx160(), {"kp": [900.0] * 6, "kd": [30.0] * 6, "ki": [50.0] * 6}, backend="python")
+    ja.period_s = jb.period_s = 0.002
+    q = np.full(6, 0.2)
+    ref = Reference.joint(q + 0.01)
+    ja.state.k = jb.state.k = 0.0  # any number counts steps, as on the Python path
+    close(ja.step(Measurement(0, q, np.zeros(6), np.zeros(6)), ref), jb.step(Measurement(0, q, np.zeros(6), np.zeros(6)), ref))
+    close(ja.state.i_q, jb.state.i_q, 1e-15)
+    assert ja.state.k == jb.state.k == 1.0

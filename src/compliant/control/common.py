@@ -47,16 +47,21 @@ class TaskSpaceController(KernelGains):
             raise ConfigError(f"compensation must be a Compensation, got {type(self.comp).__name__}")
         mode = native.terms_mode_for(self.comp, task=True) if self.POSE_TERMS else "task"
         self.terms = make_terms(robot, frame, spring_tool, backend, mode)
-        self._modes = ("task", mode)  # terms a kernel accepts in m.terms
+        self._modes = ("task",) if mode == "task" else ("task", mode)  # compiled terms a kernel accepts in m.terms
         self.pose_error = PoseError(orientation)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
         # the compiled twin of h_hat (None: a term is a callable, or the Python backend)
-        self._ncomp = native.native_comp(self.comp) if native.use_compiled(backend) else None
+        self._backend = backend
+        self._ncomp = native.native_comp(self.comp) if native.use_compiled(backend, robot) else None
+
+    def _inputs_changed(self) -> None:
+        self._ncomp = native.native_comp(self.comp) if native.use_compiled(self._backend, self.robot) else None
+        self._kernel = self._build_kernel()
 
     def _make_kernel(self, name: str, *pre, pose: bool = True):
         args = self._native_args()
-        if self._ncomp is None or args is None:
+        if self._ncomp is None or args is None or type(self.terms) is not NativeModelTerms:
             self._run_own = None
             return None
         k = native.kernel(name, *pre, *(args if pose else args[2:]))
@@ -81,7 +86,8 @@ class TaskSpaceController(KernelGains):
                 if tau is not None:
                     return tau
                 return self._step(self.terms, m, r)
-            if type(T) is NativeModelTerms and T.mode in self._modes:
+            if type(T) is NativeModelTerms:
+                native.check_terms_mode(T, self._modes)
                 tau = k.run(T, self._ncomp, m, r, self.state, False)
             else:
                 return self._step(T, m, r)
@@ -100,8 +106,11 @@ class TaskSpaceController(KernelGains):
 
     # ------------------------------------------------------------------ pieces
     def _update(self, m) -> ModelTerms:
-        if m.terms is not None:
-            return m.terms
+        T = m.terms
+        if T is not None:
+            if type(T) is NativeModelTerms:
+                native.check_terms_mode(T, self._modes)
+            return T
         return self.terms.update(m.q, m.qd, m.f_e)
 
     def _errors(self, T: ModelTerms, r) -> tuple[np.ndarray, np.ndarray]:

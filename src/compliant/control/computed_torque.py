@@ -33,6 +33,7 @@ from .compensation import Compensation
 from .gains import PIDGains
 from .joint_pid import integrate
 from . import native
+from .native import NativeModelTerms
 from .terms import LWA, ModelTerms, make_terms
 
 
@@ -53,12 +54,18 @@ class JointComputedTorque(KernelGains):
         self.terms = make_terms(robot, "tip", spring_tool, backend, mode)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
-        self._native = native.JointKernel(self.comp, True, self.period_s, backend, mode)
+        self._backend, self._mode = backend, mode
+        self._native = native.JointKernel(robot, self.comp, True, self.period_s, backend, mode)
         self.gains = gains
 
     def _build_kernel(self):
         self._native.set_gains(self._gains, self.terms)  # the joint kernel lives in self._native
         return None
+
+    def _inputs_changed(self) -> None:
+        comp = self.comp if self._mode else None
+        self._native = native.JointKernel(self.robot, comp, True, self.period_s, self._backend, self._mode)
+        self._build_kernel()
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
@@ -72,6 +79,8 @@ class JointComputedTorque(KernelGains):
         tau = nk.step(self.terms, m, r, self.state)
         if tau is not None:
             return tau
+        if type(m.terms) is NativeModelTerms and nk.modes is not None:
+            native.check_terms_mode(m.terms, nk.modes)
         T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
         g, s = self.gains, self.state
         e = r.q - m.q

@@ -5,7 +5,7 @@ errors are offered:
 
 * ``"euler"`` (the thesis, eqs. 3.5, 3.11, 3.13): ``e_o = E_R(phi) (phi_d - phi)``
   with ``phi`` the Euler angles of the set in use (XYZ by default, wrapped
-  to (-pi, pi]) and `E_R` the rate map of eq. 2.10, so the gains act on an
+  to [-pi, pi)) and `E_R` the rate map of eq. 2.10, so the gains act on an
   angular displacement in W. Near the set's gimbal lock (|cos theta| below
   `switch_below`) the set is switched to `spatial.best_euler_set(R)` and back
   to the preferred set once it is clear again (|cos theta| above

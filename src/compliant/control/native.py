@@ -38,13 +38,29 @@ AVAILABLE = _native is not None
 BACKENDS = ("auto", "compiled", "python")
 
 
-def use_compiled(backend: str) -> bool:
-    """True if `backend` asks for (and can have) the compiled path."""
+MAX_JOINTS = 12  # native/control.cpp: kMaxJoints (joint vectors stored inline)
+
+
+def use_compiled(backend: str, robot=None) -> bool:
+    """True if `backend` asks for (and can have) the compiled path, for `robot` if given."""
     if backend not in BACKENDS:
         raise ConfigError(f"control backend {backend!r} is not valid; valid: {', '.join(BACKENDS)}")
-    if backend == "compiled" and not AVAILABLE:
-        raise ConfigError(f"control backend 'compiled' requested but {WHY_NOT}")
-    return backend != "python" and AVAILABLE
+    why = WHY_NOT or (unsupported(robot) if robot is not None else "")
+    if backend == "compiled" and why:
+        raise ConfigError(f"control backend 'compiled' requested but {why}")
+    return backend != "python" and not why
+
+
+def unsupported(robot) -> str:
+    """Why the compiled cycle cannot hold `robot` ("" if it can): too many joints, or a joint type it lacks."""
+    if robot.n > MAX_JOINTS:
+        return f"robot {robot.name!r} has {robot.n} joints; the compiled cycle holds at most {MAX_JOINTS}"
+    model = robot.model
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        if kind not in _JOINTS:
+            return f"joint {model.names[i]!r} of robot {robot.name!r} is a {kind}; compiled: {sorted(_JOINTS)}"
+    return ""
 
 
 # ---------------------------------------------------------------------------- the model, handed over
@@ -64,7 +80,8 @@ def model_spec(model):
         kind = jm.shortname()
         if kind not in _JOINTS:
             raise ConfigError(f"compiled control: joint {model.names[i]!r} is a {kind}; supported: {sorted(_JOINTS)}")
-        axis = np.asarray(getattr(jm, "axis", np.zeros(3)), float).reshape(3)
+        # the generic JointModel wrapper hides the axis: read it from the concrete joint model
+        axis = np.asarray(jm.extract().axis, float).reshape(3) if "Unaligned" in kind else np.zeros(3)
         I = model.inertias[i]
         joints.append((kind, axis, int(model.parents[i]), model.jointPlacements[i].homogeneous, float(I.mass),
                        np.asarray(I.lever, float), np.asarray(I.inertia, float)))
@@ -115,7 +132,7 @@ class NativeModelTerms(_native_base()):
         joints, frames, armature, gravity = model_spec(robot.model)
         names = [f[0] for f in frames]
         # the robot's tip frame follows its tool length (set here by the spring, or elsewhere by the user)
-        tip = (names.index("tip"), robot._tip_translation) if "tip" in names else None
+        tip = (names.index("tip"), robot) if "tip" in names else None
         super().__init__(joints, frames, armature, gravity, MODES[mode], names.index(frame), float(sing_tol),
                          float(dls_damping), out, tip, _spring(robot) if spring_tool and mode in ("task", "pose") else None)
         for k, v in out.items():
@@ -171,6 +188,13 @@ def native_comp(comp, terms_mode: str = "task"):
     return _native.Comp(comp.gravity, comp.coriolis, comp.contact, friction, balancer, comp.n)
 
 
+def check_terms_mode(T, modes) -> None:
+    """ConfigError unless the compiled terms `T` given in `m.terms` hold what the controller needs."""
+    if T.mode not in modes:
+        raise ConfigError(f"Measurement.terms are compiled terms in mode {T.mode!r}, which lack what this "
+                          f"controller needs; give terms in mode {' or '.join(repr(x) for x in modes)}, or none")
+
+
 def terms_mode_for(comp, task: bool = False) -> str:
     """The cheapest terms mode that holds what `comp` needs (`task`: the law also needs the tip pose and J)."""
     if task:
@@ -199,20 +223,23 @@ class JointKernel:
 
     _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity", "pose")}
 
-    def __init__(self, comp, computed_torque: bool, period_s: float, backend: str, mode: str | None):
+    def __init__(self, robot, comp, computed_torque: bool, period_s: float, backend: str, mode: str | None):
         self.ct = bool(computed_torque)
         self.period_s = period_s
-        self.on = use_compiled(backend)
+        self.on = use_compiled(backend, robot)
         self.ncomp = native_comp(comp, mode) if (self.on and comp is not None) else None
         if comp is not None and self.ncomp is None:
             self.on = False
         self.modes = self._NEEDS[mode] if mode else None
         self.k = None
+        self.run_own = None
 
     def set_gains(self, gains, terms=None) -> None:
         """A kernel for `gains`, owning `terms` (the controller's, or None for the bare law)."""
         self.k = _native.JointPD(gains, self.ct, self.period_s) if self.on else None
         self.run_own = None
+        if terms is not None and type(terms) is not NativeModelTerms:  # Python terms: the Python law
+            self.k = None
         if self.k is not None:
             self.k.own(terms, self.ncomp if terms is not None else None)
             self.run_own = self.k.run_own
@@ -229,6 +256,7 @@ class JointKernel:
             return k.run(terms, self.ncomp, m, r, state, True)
         if self.modes is None:  # no model terms needed: m.terms is not used
             return k.run_bare(m, r, state)
-        if type(T) is NativeModelTerms and T.mode in self.modes:
+        if type(T) is NativeModelTerms:
+            check_terms_mode(T, self.modes)
             return k.run(T, self.ncomp, m, r, state, False)
         return None

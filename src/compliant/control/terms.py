@@ -56,7 +56,7 @@ def make_terms(robot, frame: str = "tip", spring_tool: bool | None = None, backe
     """`ModelTerms` / `JointTerms`, or their compiled twin (`control.native`) when `backend` allows it."""
     from . import native  # noqa: PLC0415
 
-    if native.use_compiled(backend):
+    if native.use_compiled(backend, robot):
         return native.NativeModelTerms(robot, frame, spring_tool, mode=mode)
     if mode in ("task", "pose"):  # the Python terms have no cheaper pose-only form
         return ModelTerms(robot, frame, spring_tool)
