@@ -27,48 +27,25 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError
-from .base import ControllerState, KernelGains, Reference, check_period, reset_state
+from .base import Reference
 from .common import TaskSpaceController
 from .compensation import Compensation
 from .gains import PIDGains
-from .joint_pid import integrate
-from . import native
-from .native import NativeModelTerms
-from .terms import LWA, ModelTerms, make_terms
+from .joint_pid import JointLaw, integrate
+from .terms import LWA, ModelTerms
 
 
-class JointComputedTorque(KernelGains):
+class JointComputedTorque(JointLaw):
     """Joint-space computed torque; gains (n,) in 1/s^2, 1/s, 1/s^3 (kd > 0 required)."""
+
+    COMPUTED_TORQUE = True
+    NAME = "joint computed-torque"
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
                  period_s: float = 0.004, spring_tool: bool | None = None, backend: str = "auto"):
-        self.robot = robot
-        self.n = robot.n
-        if isinstance(gains, dict):
-            gains = PIDGains.from_dict(gains, n=self.n, owner="joint computed-torque gains")
-        if not isinstance(gains, PIDGains) or gains.n != self.n:
-            raise ConfigError(f"joint computed torque needs PIDGains with n = {self.n}, got {gains!r}")
-        gains.require_damping("joint computed-torque gains")
-        self.comp = Compensation(robot) if compensation is None else compensation
-        mode = "task" if self.comp.contact else "joint"  # M and h at least
-        self.terms = make_terms(robot, "tip", spring_tool, backend, mode)
-        self.period_s = check_period(period_s)
-        self.state = ControllerState.zeros(self.n)
-        self._backend, self._mode = backend, mode
-        self._native = native.JointKernel(robot, self.comp, True, self.period_s, backend, mode)
-        self.gains = gains
-
-    def _build_kernel(self):
-        self._native.set_gains(self._gains, self.terms)  # the joint kernel lives in self._native
-        return None
-
-    def _inputs_changed(self) -> None:
-        comp = self.comp if self._mode else None
-        self._native = native.JointKernel(self.robot, comp, True, self.period_s, self._backend, self._mode)
-        self._build_kernel()
-
-    def reset(self, state: ControllerState | None = None) -> None:
-        self.state = reset_state(self.n, state)
+        comp = Compensation(robot) if compensation is None else compensation
+        mode = "task" if comp.contact else "joint"  # M and h at least
+        self._setup(robot, gains, comp, mode, spring_tool, period_s, backend)
 
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
@@ -76,12 +53,10 @@ class JointComputedTorque(KernelGains):
         nk = self._native
         if nk.run_own is not None and m.terms is None:  # the common call
             return nk.run_own(m, r, self.state)
-        tau = nk.step(self.terms, m, r, self.state)
+        tau = self._compiled_with_terms(m, r)
         if tau is not None:
             return tau
-        if type(m.terms) is NativeModelTerms and nk.modes is not None:
-            native.check_terms_mode(m.terms, nk.modes)
-        T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+        T = self._python_terms(m)
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)

@@ -28,37 +28,70 @@ def integrate(i, dt: float, err, limit, clamped: bool = True) -> None:
         np.clip(i, -limit, limit, out=i)
 
 
-class JointPID(KernelGains):
-    """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
+class JointLaw(KernelGains):
+    """What the joint-space laws share: gains from a dict, their compiled kernel (`native.JointKernel`), reset.
 
-    def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
-                 period_s: float = 0.004, backend: str = "auto"):
+    A subclass sets `COMPUTED_TORQUE`, `NAME` and calls `_setup` from its constructor.
+    """
+
+    COMPUTED_TORQUE = False
+    NAME = "joint law"
+
+    def _setup(self, robot, gains, comp, terms_mode, spring_tool, period_s, backend) -> None:
         self.robot = robot
         self.n = robot.n
         if isinstance(gains, dict):
-            gains = PIDGains.from_dict(gains, n=self.n, owner="joint PID gains")
+            gains = PIDGains.from_dict(gains, n=self.n, owner=f"{self.NAME} gains")
         if not isinstance(gains, PIDGains) or gains.n != self.n:
-            raise ConfigError(f"joint PID needs PIDGains with n = {self.n}, got {gains!r}")
-        self.comp = Compensation.none(robot) if compensation is None else compensation
-        mode = native.terms_mode_for(self.comp) if self.comp.terms_on else None
-        self.terms = make_terms(robot, "tip", False, backend, mode) if mode else None
+            raise ConfigError(f"{self.NAME} needs PIDGains with n = {self.n}, got {gains!r}")
+        if self.COMPUTED_TORQUE:
+            gains.require_damping(f"{self.NAME} gains")
+        self.comp = comp
+        self.terms = make_terms(robot, "tip", spring_tool, backend, terms_mode) if terms_mode else None
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)
-        self._backend, self._mode = backend, mode
-        self._native = native.JointKernel(robot, self.comp if mode else None, False, self.period_s, backend, mode)
+        self._backend, self._mode = backend, terms_mode
+        self._native = self._new_kernel()
         self.gains = gains
+
+    def _new_kernel(self):
+        return native.JointKernel(self.robot, self.comp if self._mode else None, self.COMPUTED_TORQUE,
+                                  self.period_s, self._backend, self._mode)
 
     def _build_kernel(self):
         self._native.set_gains(self._gains, self.terms)  # the joint kernel lives in self._native
         return None
 
     def _inputs_changed(self) -> None:
-        comp = self.comp if self._mode else None
-        self._native = native.JointKernel(self.robot, comp, False, self.period_s, self._backend, self._mode)
+        self._native = self._new_kernel()
         self._build_kernel()
 
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
+
+    def _compiled_with_terms(self, m, r):
+        """The kernel's torque when `m.terms` is given, or None: the Python lines take the cycle."""
+        nk = self._native
+        tau = nk.step(self.terms, m, r, self.state)
+        if tau is None and type(m.terms) is NativeModelTerms and nk.modes is not None:
+            native.check_terms_mode(m.terms, nk.modes)
+        return tau
+
+    def _python_terms(self, m):
+        """The model terms of the Python lines: `m.terms`, or the controller's own updated from m."""
+        return m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+
+
+class JointPID(JointLaw):
+    """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
+
+    NAME = "joint PID"
+
+    def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
+                 period_s: float = 0.004, backend: str = "auto"):
+        comp = Compensation.none(robot) if compensation is None else compensation
+        mode = native.terms_mode_for(comp) if comp.terms_on else None
+        self._setup(robot, gains, comp, mode, False, period_s, backend)
 
     def step(self, m, r) -> np.ndarray:
         if r.q is None:
@@ -66,14 +99,10 @@ class JointPID(KernelGains):
         nk = self._native
         if nk.run_own is not None and m.terms is None:  # the common call
             return nk.run_own(m, r, self.state)
-        tau = nk.step(self.terms, m, r, self.state)
+        tau = self._compiled_with_terms(m, r)
         if tau is not None:
             return tau
-        if type(m.terms) is NativeModelTerms and nk.modes is not None:
-            native.check_terms_mode(m.terms, nk.modes)
-        T = None
-        if self.terms is not None:
-            T = m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+        T = self._python_terms(m) if self.terms is not None else None
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)
