@@ -47,7 +47,7 @@ class TaskSpaceController(KernelGains):
             raise ConfigError(f"compensation must be a Compensation, got {type(self.comp).__name__}")
         mode = native.terms_mode_for(self.comp, task=True) if self.POSE_TERMS else "task"
         self.terms = make_terms(robot, frame, spring_tool, backend, mode)
-        self._modes = ("task",) if mode == "task" else ("task", mode)  # compiled terms a kernel accepts in m.terms
+        self._modes = native.ACCEPTS[mode]  # compiled terms this law accepts in m.terms
         self.pose_error = PoseError(orientation)
         self.period_s = check_period(period_s)
         self.state = ControllerState.zeros(self.n)

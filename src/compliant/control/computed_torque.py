@@ -40,6 +40,7 @@ class JointComputedTorque(JointLaw):
 
     COMPUTED_TORQUE = True
     NAME = "joint computed-torque"
+    REFERENCE_HINT = "Reference.joint, or TaskToJoint"
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
                  period_s: float = 0.004, spring_tool: bool | None = None, backend: str = "auto"):
@@ -47,16 +48,7 @@ class JointComputedTorque(JointLaw):
         mode = "task" if comp.contact else "joint"  # M and h at least
         self._setup(robot, gains, comp, mode, spring_tool, period_s, backend)
 
-    def step(self, m, r) -> np.ndarray:
-        if r.q is None:
-            raise ConfigError("JointComputedTorque needs a joint reference (Reference.joint, or TaskToJoint)")
-        nk = self._native
-        if nk.run_own is not None and m.terms is None:  # the common call
-            return nk.run_own(m, r, self.state)
-        tau = self._compiled_with_terms(m, r)
-        if tau is not None:
-            return tau
-        T = self._python_terms(m)
+    def _step(self, T, m, r) -> np.ndarray:
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)

@@ -17,7 +17,6 @@ from .base import ControllerState, KernelGains, check_period, reset_state
 from .compensation import Compensation
 from .gains import PIDGains
 from . import native
-from .native import NativeModelTerms
 from .terms import make_terms
 
 
@@ -31,11 +30,13 @@ def integrate(i, dt: float, err, limit, clamped: bool = True) -> None:
 class JointLaw(KernelGains):
     """What the joint-space laws share: gains from a dict, their compiled kernel (`native.JointKernel`), reset.
 
-    A subclass sets `COMPUTED_TORQUE`, `NAME` and calls `_setup` from its constructor.
+    A subclass sets `COMPUTED_TORQUE`, `NAME`, `REFERENCE_HINT`, calls `_setup` from its constructor and
+    writes the law as `_step(T, m, r)`.
     """
 
     COMPUTED_TORQUE = False
     NAME = "joint law"
+    REFERENCE_HINT = "Reference.joint"
 
     def _setup(self, robot, gains, comp, terms_mode, spring_tool, period_s, backend) -> None:
         self.robot = robot
@@ -69,23 +70,32 @@ class JointLaw(KernelGains):
     def reset(self, state: ControllerState | None = None) -> None:
         self.state = reset_state(self.n, state)
 
-    def _compiled_with_terms(self, m, r):
-        """The kernel's torque when `m.terms` is given, or None: the Python lines take the cycle."""
+    def step(self, m, r) -> np.ndarray:
+        """Joint torques (n,) [N m]: the compiled kernel when it covers this cycle, else the law's `_step`."""
+        if r.q is None:
+            raise ConfigError(f"{type(self).__name__} needs a joint reference ({self.REFERENCE_HINT})")
         nk = self._native
-        tau = nk.step(self.terms, m, r, self.state)
-        if tau is None and type(m.terms) is NativeModelTerms and nk.modes is not None:
-            native.check_terms_mode(m.terms, nk.modes)
-        return tau
+        if m.terms is None:
+            if nk.run_own is not None:  # the common call
+                return nk.run_own(m, r, self.state)
+            T = self.terms.update(m.q, m.qd, m.f_e) if self.terms is not None else None
+        else:
+            tau = nk.step_given_terms(m, r, self.state)
+            if tau is not None:
+                return tau
+            T = m.terms if self.terms is not None else None
+        return self._step(T, m, r)
 
-    def _python_terms(self, m):
-        """The model terms of the Python lines: `m.terms`, or the controller's own updated from m."""
-        return m.terms if m.terms is not None else self.terms.update(m.q, m.qd, m.f_e)
+    def _step(self, T, m, r) -> np.ndarray:
+        """The law in Python, on terms already updated this cycle (None: the law uses none)."""
+        raise NotImplementedError
 
 
 class JointPID(JointLaw):
     """Eq. 3.1 on every joint; gains (n,) from `PIDGains` (kp > 0, kd >= 0, ki >= 0) [N m/rad ...]."""
 
     NAME = "joint PID"
+    REFERENCE_HINT = "Reference.joint(q, qd, qdd)"
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None,
                  period_s: float = 0.004, backend: str = "auto"):
@@ -93,16 +103,7 @@ class JointPID(JointLaw):
         mode = native.terms_mode_for(comp) if comp.terms_on else None
         self._setup(robot, gains, comp, mode, False, period_s, backend)
 
-    def step(self, m, r) -> np.ndarray:
-        if r.q is None:
-            raise ConfigError("JointPID needs a joint reference (Reference.joint(q, qd, qdd))")
-        nk = self._native
-        if nk.run_own is not None and m.terms is None:  # the common call
-            return nk.run_own(m, r, self.state)
-        tau = self._compiled_with_terms(m, r)
-        if tau is not None:
-            return tau
-        T = self._python_terms(m) if self.terms is not None else None
+    def _step(self, T, m, r) -> np.ndarray:
         g, s = self.gains, self.state
         e = r.q - m.q
         integrate(s.i_q, self.period_s, e, g.i_limit, g.clamped)

@@ -55,11 +55,14 @@ def unsupported(robot) -> str:
     """Why the compiled cycle cannot hold `robot` ("" if it can): too many joints, or a joint type it lacks."""
     if robot.n > MAX_JOINTS:
         return f"robot {robot.name!r} has {robot.n} joints; the compiled cycle holds at most {MAX_JOINTS}"
-    model = robot.model
+    return _unsupported_joint(robot.model)
+
+
+def _unsupported_joint(model) -> str:
     for i in range(1, model.njoints):
         kind = model.joints[i].shortname()
         if kind not in _JOINTS:
-            return f"joint {model.names[i]!r} of robot {robot.name!r} is a {kind}; compiled: {sorted(_JOINTS)}"
+            return f"compiled control: joint {model.names[i]!r} is a {kind}; supported: {sorted(_JOINTS)}"
     return ""
 
 
@@ -74,12 +77,13 @@ def model_spec(model):
     Frames are all of the model's frames but the universe, in order, so the
     frame index k of the spec is the Pinocchio frame id k + 1.
     """
+    why = _unsupported_joint(model)
+    if why:
+        raise ConfigError(why)
     joints = []
     for i in range(1, model.njoints):
         jm = model.joints[i]
         kind = jm.shortname()
-        if kind not in _JOINTS:
-            raise ConfigError(f"compiled control: joint {model.names[i]!r} is a {kind}; supported: {sorted(_JOINTS)}")
         # the generic JointModel wrapper hides the axis: read it from the concrete joint model
         axis = np.asarray(jm.extract().axis, float).reshape(3) if "Unaligned" in kind else np.zeros(3)
         I = model.inertias[i]
@@ -188,6 +192,11 @@ def native_comp(comp, terms_mode: str = "task"):
     return _native.Comp(comp.gravity, comp.coriolis, comp.contact, friction, balancer, comp.n)
 
 
+#: terms modes that hold what a controller with terms of mode `key` needs (a task-mode terms holds everything)
+ACCEPTS = {"task": ("task",), "pose": ("task", "pose"), "joint": ("task", "joint"),
+           "gravity": ("task", "joint", "gravity", "pose")}
+
+
 def check_terms_mode(T, modes) -> None:
     """ConfigError unless the compiled terms `T` given in `m.terms` hold what the controller needs."""
     if T.mode not in modes:
@@ -214,14 +223,12 @@ def kernel(name: str, *args):
 class JointKernel:
     """The compiled step of `JointPID` / `JointComputedTorque` (eq. 3.1, Fig. 3.4), or a no-op without it.
 
-    `step(terms, m, r, state)` (`terms`: the controller's own, updated from m
-    unless `m.terms` is given) returns the torque, or None when this cycle
-    must take the Python path (Python terms in `m.terms`, terms of a mode
-    that lacks what h_hat needs, a compensation term the kernel cannot hold).
-    `run_own(m, r, state)` is the common call, bound once per gains.
+    `run_own(m, r, state)` is the common call (the controller's own terms,
+    updated from m), bound once per gains; `step_given_terms(m, r, state)`
+    takes the cycles where the caller put terms in `m.terms`. Either is None
+    when the Python lines must take the cycle (no extension, Python terms, a
+    compensation term the kernel cannot hold).
     """
-
-    _NEEDS = {"task": ("task",), "joint": ("task", "joint"), "gravity": ("task", "joint", "gravity", "pose")}
 
     def __init__(self, robot, comp, computed_torque: bool, period_s: float, backend: str, mode: str | None):
         self.ct = bool(computed_torque)
@@ -230,7 +237,7 @@ class JointKernel:
         self.ncomp = native_comp(comp, mode) if (self.on and comp is not None) else None
         if comp is not None and self.ncomp is None:
             self.on = False
-        self.modes = self._NEEDS[mode] if mode else None
+        self.modes = ACCEPTS[mode] if mode else None
         self.k = None
         self.run_own = None
 
@@ -244,19 +251,16 @@ class JointKernel:
             self.k.own(terms, self.ncomp if terms is not None else None)
             self.run_own = self.k.run_own
 
-    def step(self, terms, m, r, state):
-        """Torque from the kernel, updating `terms` (the controller's own) unless `m.terms` is given."""
-        k = self.k
-        if k is None:
-            return None
+    def step_given_terms(self, m, r, state):
+        """Torque from the kernel on the terms the caller put in `m.terms`, or None (the Python lines).
+
+        (With `m.terms` None the controller calls `run_own`.) Compiled terms of a mode that lacks what
+        the law needs are refused by name, on either path.
+        """
         T = m.terms
-        if T is None:
-            if terms is None:  # the bare eq. 3.1
-                return k.run_bare(m, r, state)
-            return k.run(terms, self.ncomp, m, r, state, True)
-        if self.modes is None:  # no model terms needed: m.terms is not used
-            return k.run_bare(m, r, state)
+        if self.modes is None:  # the bare eq. 3.1 uses no model terms
+            return self.k.run_bare(m, r, state) if self.k is not None else None
         if type(T) is NativeModelTerms:
             check_terms_mode(T, self.modes)
-            return k.run(T, self.ncomp, m, r, state, False)
+            return self.k.run(T, self.ncomp, m, r, state, False) if self.k is not None else None
         return None
