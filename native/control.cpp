@@ -64,7 +64,6 @@ using RMat4 = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
 using RMat6 = Eigen::Matrix<double, 6, 6, Eigen::RowMajor>;
 using CRefV = Eigen::Ref<const Vec>;
 using RefV = Eigen::Ref<Vec>;
-using CRefR3 = Eigen::Ref<const RMat3>;
 
 namespace {
 
@@ -101,8 +100,9 @@ py::object get(py::handle obj, PyObject* attr) {
   return py::reinterpret_steal<py::object>(o);
 }
 
-// The float64 array behind h, checked: nd dimensions (d0,) or (d0, d1); C-contiguous if `contiguous`.
-const py::detail::PyArray_Proxy* array_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, bool contiguous,
+// The float64 array behind h, checked: nd dimensions (d0,) or (d0, d1); `order` 'C' or 'F' contiguous, or 'A'
+// for any strides (read element by element with at()).
+const py::detail::PyArray_Proxy* array_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, char order,
                                           bool write, PyObject* what) {
   const auto& api = py::detail::npy_api::get();
   if (!api.PyArray_Check_(h.ptr())) {
@@ -111,25 +111,28 @@ const py::detail::PyArray_Proxy* array_of(py::handle h, int nd, py::ssize_t d0, 
   const auto* a = py::detail::array_proxy(h.ptr());
   const auto* d = py::detail::array_descriptor_proxy(a->descr);
   constexpr int kAligned = 0x0100;  // NPY_ARRAY_ALIGNED
+  const int layout = order == 'C'   ? py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_
+                     : order == 'F' ? py::detail::npy_api::NPY_ARRAY_F_CONTIGUOUS_
+                                    : 0;
+  const bool contiguous = layout == 0 || (a->flags & layout);
   const bool ok = d->type_num == py::detail::npy_api::NPY_DOUBLE_ && d->byteorder != '>' && a->nd == nd &&
                   a->dimensions[0] == d0 && (nd == 1 || a->dimensions[1] == d1) && (a->flags & kAligned) &&
-                  (!contiguous || (a->flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_)) &&
-                  (!write || (a->flags & py::detail::npy_api::NPY_ARRAY_WRITEABLE_));
+                  contiguous && (!write || (a->flags & py::detail::npy_api::NPY_ARRAY_WRITEABLE_));
   if (!ok) {
     const py::object arr = py::reinterpret_borrow<py::object>(h);
     throw py::value_error(std::string("compiled control: ") + py::str(what).cast<std::string>() +
                           " must be a float64 array of shape (" + std::to_string(d0) +
                           (nd == 2 ? ", " + std::to_string(d1) : std::string(",")) + ")" +
-                          (write ? ", contiguous and writeable" : "") + "; got dtype " +
+                          (layout ? std::string(", ") + order + "-contiguous" : std::string()) +
+                          (write ? " and writeable" : "") + "; got dtype " +
                           py::str(arr.attr("dtype")).cast<std::string>() + ", shape " +
-                          py::str(arr.attr("shape")).cast<std::string>() +
-                          (write && !(a->flags & py::detail::npy_api::NPY_ARRAY_C_CONTIGUOUS_) ? ", not contiguous" : ""));
+                          py::str(arr.attr("shape")).cast<std::string>() + (contiguous ? "" : ", not contiguous"));
   }
   return a;
 }
 
-double* data_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, bool write, PyObject* what) {
-  return reinterpret_cast<double*>(array_of(h, nd, d0, d1, true, write, what)->data);
+double* data_of(py::handle h, int nd, py::ssize_t d0, py::ssize_t d1, char order, bool write, PyObject* what) {
+  return reinterpret_cast<double*>(array_of(h, nd, d0, d1, order, write, what)->data);
 }
 
 // element (i, j) of a 1-D or 2-D float64 array of any strides
@@ -142,20 +145,20 @@ inline double at(const py::detail::PyArray_Proxy* a, py::ssize_t i, py::ssize_t 
 template <int K>
 Eigen::Matrix<double, K, 1> vec(py::handle obj, PyObject* attr) {
   py::object o = get(obj, attr);
-  const auto* a = array_of(o, 1, K, 0, false, false, attr);
+  const auto* a = array_of(o, 1, K, 0, 'A', false, attr);
   Eigen::Matrix<double, K, 1> v;
   for (int i = 0; i < K; ++i) v[i] = at(a, i);
   return v;
 }
 VecN vecn(py::handle obj, PyObject* attr, Eigen::Index n) {
   py::object o = get(obj, attr);
-  const auto* a = array_of(o, 1, n, 0, false, false, attr);
+  const auto* a = array_of(o, 1, n, 0, 'A', false, attr);
   VecN v(n);
   for (Eigen::Index i = 0; i < n; ++i) v[i] = at(a, i);
   return v;
 }
 Mat3 mat3_of(py::handle o, PyObject* attr) {
-  const auto* a = array_of(o, 2, 3, 3, false, false, attr);
+  const auto* a = array_of(o, 2, 3, 3, 'A', false, attr);
   Mat3 R;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) R(i, j) = at(a, i, j);
@@ -169,7 +172,7 @@ struct StateVec {
 };
 StateVec state_vec(py::handle state, PyObject* attr, Eigen::Index n) {
   py::object o = get(state, attr);
-  double* d = data_of(o, 1, n, 0, true, attr);
+  double* d = data_of(o, 1, n, 0, 'C', true, attr);
   return StateVec{std::move(o), Eigen::Map<Vec>(d, n)};
 }
 bool seq_is_xyz(py::handle state) {
@@ -192,21 +195,6 @@ py::object out(const V& v) {
   py::array_t<double> a(v.size());
   std::copy(v.data(), v.data() + v.size(), a.mutable_data());
   return std::move(a);
-}
-
-// A NumPy float64 array's buffer, checked for shape and memory order.
-double* buffer(py::array& a, std::initializer_list<py::ssize_t> shape, bool fortran, const char* name) {
-  if (!py::isinstance<py::array_t<double>>(a)) throw std::invalid_argument(std::string(name) + ": float64 array needed");
-  if (a.ndim() != static_cast<py::ssize_t>(shape.size())) throw std::invalid_argument(std::string(name) + ": wrong ndim");
-  py::ssize_t k = 0;
-  for (auto s : shape) {
-    if (a.shape(k) != s) throw std::invalid_argument(std::string(name) + ": wrong shape");
-    ++k;
-  }
-  const int flag = fortran ? py::array::f_style : py::array::c_style;
-  if (!(a.flags() & flag) || !a.writeable())
-    throw std::invalid_argument(std::string(name) + ": writeable contiguous array needed");
-  return static_cast<double*>(a.mutable_data());
 }
 
 pin::SE3 se3(const RMat4& X) { return pin::SE3(Mat3(X.block<3, 3>(0, 0)), Vec3(X.block<3, 1>(0, 3))); }
@@ -284,18 +272,20 @@ class Terms {
 
     // the output buffers (NumPy arrays owned by the Python side)
     keep_ = out;
-    auto arr = [&](const char* k) { return out[k].cast<py::array>(); };
-    py::array a;
-    a = arr("M"); new (&M) Eigen::Map<Eigen::MatrixXd>(buffer(a, {n_, n_}, true, "M"), n_, n_);
-    a = arr("h"); new (&h) Eigen::Map<Vec>(buffer(a, {n_}, false, "h"), n_);
-    a = arr("g"); new (&g) Eigen::Map<Vec>(buffer(a, {n_}, false, "g"), n_);
-    a = arr("q"); new (&q) Eigen::Map<Vec>(buffer(a, {n_}, false, "q"), n_);
-    a = arr("qd"); new (&qd) Eigen::Map<Vec>(buffer(a, {n_}, false, "qd"), n_);
-    a = arr("J"); new (&J) Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic>>(buffer(a, {6, n_}, true, "J"), 6, n_);
-    a = arr("Jdqd"); new (&Jdqd) Eigen::Map<Vec6>(buffer(a, {6}, false, "Jdqd"));
-    a = arr("V"); new (&V) Eigen::Map<Vec6>(buffer(a, {6}, false, "V"));
-    a = arr("p"); new (&p) Eigen::Map<Vec3>(buffer(a, {3}, false, "p"));
-    a = arr("R"); new (&R) Eigen::Map<Mat3>(buffer(a, {3, 3}, true, "R"));
+    auto buf = [&](const char* k, int nd, py::ssize_t d0, py::ssize_t d1, char order) {
+      py::object key = py::str(k);
+      return data_of(out[key], nd, d0, d1, order, true, key.ptr());
+    };
+    new (&M) Eigen::Map<Eigen::MatrixXd>(buf("M", 2, n_, n_, 'F'), n_, n_);
+    new (&h) Eigen::Map<Vec>(buf("h", 1, n_, 0, 'C'), n_);
+    new (&g) Eigen::Map<Vec>(buf("g", 1, n_, 0, 'C'), n_);
+    new (&q) Eigen::Map<Vec>(buf("q", 1, n_, 0, 'C'), n_);
+    new (&qd) Eigen::Map<Vec>(buf("qd", 1, n_, 0, 'C'), n_);
+    new (&J) Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic>>(buf("J", 2, 6, n_, 'F'), 6, n_);
+    new (&Jdqd) Eigen::Map<Vec6>(buf("Jdqd", 1, 6, 0, 'C'));
+    new (&V) Eigen::Map<Vec6>(buf("V", 1, 6, 0, 'C'));
+    new (&p) Eigen::Map<Vec3>(buf("p", 1, 3, 0, 'C'));
+    new (&R) Eigen::Map<Mat3>(buf("R", 2, 3, 3, 'F'));
     J.setZero();
 
     // the robot's tool length (Robot.tool_length): read every cycle into the tip frame; the spring sets it
@@ -906,7 +896,7 @@ PYBIND11_MODULE(_native, m) {
                T.update(q, qd, nullptr);
              } else {
                static PyObject* const what = PyUnicode_InternFromString("f_e");
-               const auto* a = array_of(f_e, 1, 6, 0, false, false, what);
+               const auto* a = array_of(f_e, 1, 6, 0, 'A', false, what);
                Vec6 f;
                for (int i = 0; i < 6; ++i) f[i] = at(a, i);
                T.update(q, qd, &f);
