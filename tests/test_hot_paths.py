@@ -199,3 +199,46 @@ def test_compensation_torque_is_the_sum_of_its_terms_and_a_new_array(switches):
     assert np.allclose(h, expect, rtol=1e-12, atol=1e-9)
     h += 1.0  # the caller owns the result: Pinocchio's data is untouched
     assert np.array_equal(T.h, h_data) and not np.shares_memory(h, T.h) and not np.shares_memory(h, T.g)
+
+
+def _pressing_run(reuse_stages: bool, cycles: int = 400):
+    """Robot 1 pushes its ball into robot 2's held plate (contact, stiction, spring); every step's state."""
+    from compliant.sim import CellGeometry
+
+    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004)), seed=5)
+    if not reuse_stages:
+        cell._integrate = None  # every substep a plain mj_step
+    cell.hold_robot2()
+    J_push = None
+    states = []
+    for k in range(cycles):
+        q1 = cell.read().q1
+        if J_push is None:
+            J_push = cell.robot1.jacob0(q1, "tip")[:3].T @ np.array([0.0, 60.0, 0.0])  # ~60 N towards the plate
+        cell.write(cell.static_torque(1, q1) + J_push * min(1.0, k / 100) + 5.0 * np.sin(0.05 * k))
+        r = cell.step()
+        d = cell.data
+        states.append(np.r_[d.qpos, d.qvel, d.sensordata, r.wrench, d.ncon])
+    return np.array(states), cell
+
+
+def test_first_substep_reusing_the_control_instant_stages_is_bit_identical():
+    """Cell.step's first substep (mj_forwardSkip from the velocity stage) == mj_step, bit for bit, in contact."""
+    fast, cell = _pressing_run(True)
+    plain, _ = _pressing_run(False)
+    assert cell._integrate is not None  # the implicitfast scene takes the reusing path
+    assert fast[:, -1].max() > 0  # the run reached contact
+    assert np.array_equal(fast, plain)
+
+
+def test_state_changed_behind_the_cells_back_takes_a_full_step():
+    """A state that is not the one the last mj_forward saw (time moved) makes the first substep a full mj_step."""
+    import mujoco
+
+    cell = Cell(CellConfig(), seed=1)
+    cell.step()
+    assert cell._fwd_time == cell.data.time
+    mujoco.mj_step(cell.model, cell.data)  # someone stepped the data directly
+    assert cell._fwd_time != cell.data.time
+    a = cell.step()
+    assert np.all(np.isfinite(a.q1)) and cell._fwd_time == cell.data.time

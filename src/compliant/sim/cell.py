@@ -195,6 +195,13 @@ class Cell:
         # them inside the substeps changes no state the dynamics use (MuJoCo's sensor stage only
         # writes sensordata and the post-constraint body accelerations/forces sensors need)
         self._nosensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        self._skip_stage = int(mujoco.mjtStage.mjSTAGE_VEL)
+        integrators = {int(mujoco.mjtIntegrator.mjINT_EULER): mujoco.mj_Euler,
+                       int(mujoco.mjtIntegrator.mjINT_IMPLICIT): mujoco.mj_implicit,
+                       int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST): mujoco.mj_implicit}
+        # RK4 re-evaluates the dynamics itself: no stage to reuse, so such a model always takes mj_step
+        self._integrate = integrators.get(int(self.model.opt.integrator))
+        self._fwd_time = None  # d.time of the last mj_forward whose stages the next substep may reuse
 
     # ------------------------------------------------------------------ reset
     def reset(self, q1=None, q2=None, seed: int | None = None) -> Reading:
@@ -218,6 +225,7 @@ class Cell:
         if self.robot2 is not None:
             d.ctrl[self._a2] = self.static_torque(2, q2)
         mujoco.mj_forward(m, d)
+        self._fwd_time = d.time
         if seed is not None:
             self.ft.rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(1)[0])
         self.ft.reset()
@@ -323,13 +331,20 @@ class Cell:
         flags = opt.disableflags
         opt.disableflags = flags | self._nosensor  # no sensor stage inside the substeps (see _views)
         try:
-            for _ in range(self.n_substeps):
-                apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
+            apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
+            if self._fwd_time == d.time and self._integrate is not None:  # the state the last mj_forward saw: its position and velocity
+                self._step_after_forward(m, d)  # stages still hold (only ctrl and qfrc_applied are new)
+            else:
+                step(m, d)
+            contacts += d.ncon > 0
+            for _ in range(self.n_substeps - 1):
+                apply(qpos, qvel, qfrc)
                 step(m, d)
                 contacts += d.ncon > 0
         finally:
             opt.disableflags = flags
         mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
+        self._fwd_time = d.time
         cnt = self.counters
         cnt["physics_steps"] += self.n_substeps
         cnt["control_steps"] += 1
@@ -340,6 +355,23 @@ class Cell:
         if r.status:
             cnt["ft_saturated"] += 1
         return r
+
+    def _step_after_forward(self, m, d) -> None:
+        """mj_step without re-running the position and velocity stages the control instant's mj_forward left.
+
+        mj_step is checkPos, checkVel, mj_forward, checkAcc, then the integrator
+        (engine_forward.c). Between that mj_forward and this step only `ctrl` and
+        `qfrc_applied` changed, and they enter at the actuation / acceleration
+        stages, so mj_forwardSkip(mjSTAGE_VEL) computes exactly what a full
+        forward would (tested bit for bit: tests/test_sim_cell.py); it saves
+        the kinematics, inertia, collision and constraint set-up of one of the
+        five forward passes per control period.
+        """
+        mujoco.mj_checkPos(m, d)
+        mujoco.mj_checkVel(m, d)
+        mujoco.mj_forwardSkip(m, d, self._skip_stage, 1)  # sensors are off in the substeps (see _views)
+        mujoco.mj_checkAcc(m, d)
+        self._integrate(m, d)
 
     def _sample(self) -> Reading:
         qpos = self._qpos
