@@ -269,6 +269,55 @@ def test_server_session_zoh_late_lost_catchup_and_bye(cfg):
         server.close()
 
 
+def test_server_drives_hold_position_after_the_command_timeout(cfg):
+    """A stale torque is held COMMAND_TIMEOUT_S (3 periods) as a ZOH, then the drives hold the joints still."""
+    from compliant.runtime.cell_server import COMMAND_TIMEOUT_S
+
+    cell, ref = setup.build_cell(cfg, 0), setup.build_cell(cfg, 0)
+    ref.reset()
+    # a silent client for 30 ticks of this test's slow stepping must not end the session
+    server = CellServer(cell, fingerprint=cell_fingerprint(cfg), port=0, ft_port=0, link_timeout_s=60.0)
+    c = Client(server)
+    try:
+        assert server.command_timeout_periods == round(COMMAND_TIMEOUT_S / server.T) == 3
+        c.send(rl.Hello(0, 1, 4000))
+        c.cycle(0)
+        tau1 = ref.static_torque(1, ref.home_q1) + np.array([0, 0, 0, 0, 0, 2.0])  # spins the wrist up
+        tau2 = ref.static_torque(2, ref.home_q2)
+        c.torque(0, tau1, tau2)
+        c.cycle(1)
+        ref.write(tau1, tau2)
+        ref.step()
+        for k in range(2, 5):  # 3 periods on the held torque: exactly the plain zero-order hold
+            s = states(c.cycle(k))[-1]
+            ref.step()
+            assert np.array_equal(s.q1, ref.read().q1) and server.drive_holds == 0
+        for k in range(5, 30):  # then the drives hold where the wrist is; the ZOH reference keeps accelerating
+            s = states(c.cycle(k))[-1]
+            ref.step()
+        assert server.drive_holds == 1 and server.drive_hold_periods == 25
+        qd_held = cell.truth().qd1[5]
+        assert abs(ref.truth().qd1[5]) > 5.0 * abs(qd_held) and abs(qd_held) < 0.5
+        q_hold = server._drive_hold[0].q_ref
+        assert np.abs(s.q1 - q_hold).max() < 0.02  # held near where the hold began
+        c.torque(29, tau1, tau2)  # a fresh torque: the drives follow the controller again
+        c.cycle(30)
+        assert server._drive_hold is None and server._stale == 0
+        c.send(rl.Bye(1))
+        c.cycle(31)
+        assert server.session_log[-1]["drive_holds"] == 1 and server.session_log[-1]["drive_hold_periods"] == 25
+    finally:
+        c.close()
+        server.close()
+
+
+def test_server_command_timeout_is_checked(cfg):
+    cell = setup.build_cell(cfg, 0)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ConfigError, match="command_timeout_s"):
+            CellServer(cell, fingerprint=0, port=0, ft_port=0, command_timeout_s=bad)
+
+
 # ---- the client -------------------------------------------------------------------------
 
 

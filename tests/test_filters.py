@@ -132,3 +132,40 @@ def test_step_returns_its_own_buffer_without_reallocating():
 def test_bad_filter_settings(make, match):
     with pytest.raises(ConfigError, match=match):
         make()
+
+
+@pytest.mark.parametrize("model", ["ca", "cv"])
+def test_missed_samples_are_predicted_over_not_read_as_speed(model):
+    """A measurement 3 periods after the last one (a networked plant that caught up) is not a 3x speed.
+
+    Joint moving at 2 rad/s: feeding every third sample with periods=3 tracks the speed as the
+    full-rate filter does; feeding it as if one period had passed reads about 3x the speed.
+    """
+    T, v = 0.004, 2.0
+    kv = KalmanVelocity.for_bandwidth(T, 1e-5, 40.0, 1, model)
+    skip = KalmanVelocity.for_bandwidth(T, 1e-5, 40.0, 1, model)
+    naive = KalmanVelocity.for_bandwidth(T, 1e-5, 40.0, 1, model)
+    for f in (kv, skip, naive):
+        f.reset([0.0], [v])
+    for k in range(1, 301):
+        z = [v * k * T]
+        kv.step(z)
+        if k % 3 == 0:
+            skip.step(z, periods=3)
+            naive.step(z)
+    assert kv.qd[0] == pytest.approx(v, rel=1e-6)
+    assert skip.qd[0] == pytest.approx(v, rel=1e-6)
+    assert naive.qd[0] == pytest.approx(3 * v, rel=0.05)
+    # periods=1 is exactly the plain step
+    a, b = KalmanVelocity.for_bandwidth(T, 1e-5, 40.0, 1, model), KalmanVelocity.for_bandwidth(T, 1e-5, 40.0, 1, model)
+    for f in (a, b):
+        f.reset([0.0])
+    for k in range(20):
+        assert np.array_equal(a.step([0.01 * k * k]), b.step([0.01 * k * k], periods=1))
+
+
+def test_difference_velocity_divides_by_the_elapsed_periods():
+    d = DifferenceVelocity(0.004, 1)
+    d.reset([0.0])
+    assert d.step([0.024], periods=3)[0] == pytest.approx(2.0)
+    assert d.step([0.032])[0] == pytest.approx(2.0)

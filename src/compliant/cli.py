@@ -45,6 +45,8 @@ def _parser() -> argparse.ArgumentParser:
     srv.add_argument("--ft-port", type=int, help="port of the F/T device (default 49152 netft, 1502 modbus; 0: ephemeral)")
     srv.add_argument("--duration-s", type=float, default=600.0, help="serve this long, then exit (default 600 s)")
     srv.add_argument("--sessions", type=int, default=0, help="exit after this many controller sessions (default 0: no limit)")
+    srv.add_argument("--command-timeout-s", type=float, default=0.012,
+                     help="hold a stale torque at most this long, then the drives hold position (default 0.012 s; 0: hold it, plain zero-order hold)")
     srv.add_argument("--no-truth", action="store_true", help="do not send the sim-only ground-truth channel (the run then logs NaN, as on hardware)")
     cmp_ = sub.add_parser("compare", help="run all six experiments and write a report beside the thesis's results")
     cmp_.add_argument("--out")

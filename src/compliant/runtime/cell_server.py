@@ -24,7 +24,16 @@ A session (one controller):
    control period, send STATE (and, with the truth channel on, the sim-only
    TRUTH). A TORQUE for an older state is late (counted, dropped); one for a
    state never sent, or with non-finite values, is invalid (counted, dropped).
-   A gap in the TORQUE datagram numbers counts as `lost`. When the
+   A gap in the TORQUE datagram numbers counts as `lost`. The hold of a
+   stale torque is bounded like a drive's command watchdog: after
+   `command_timeout_s` without a fresh TORQUE the drives hold the joints
+   where they are (`sim.hold.JointHold`, both arms, recomputed every plant
+   period) until the next usable TORQUE (counted in the session's
+   `drive_holds`, `drive_hold_periods`). Without it, a stalled controller
+   leaves a computed-torque command with its acceleration term on the arm,
+   and the light wrist spins up within a tenth of a second (measured: joint
+   6 at 13.6 rad/s after a 120 ms stall of the client during the
+   identification). When the
    server's own tick came late (the OS did not run it), the plant catches up
    the missed periods on the held torque (at most `MAX_CATCHUP` per tick), so
    plant time keeps pace with the wall clock as a real robot's does; the
@@ -52,6 +61,9 @@ from .loop import FixedRateLoop, OverrunPolicy
 
 FT_PROTOCOLS = ("netft", "modbus")
 MAX_CATCHUP = 3  # plant periods per tick after a late tick (more would overrun the tick itself: a spiral)
+# [est] drive command watchdog: a torque is held at most this long, then the drives hold position
+# (3 control periods; industrial drives fault or brake after a few missed command cycles)
+COMMAND_TIMEOUT_S = 0.012
 IDLE, ARMED, RUNNING = "idle", "armed", "running"
 
 
@@ -79,19 +91,26 @@ class CellServer:
                       once per control period)
     counts_per_force, counts_per_torque : the fake Net F/T's RDT scaling
     link_timeout_s  : a running session without datagrams this long ends
+    command_timeout_s : a torque older than this is replaced by the drives' position
+                      hold (None: hold it as long as the session runs, the plain ZOH)
     seed            : reseeds the cell at the start of every session after the first
     """
 
     def __init__(self, cell, *, fingerprint: int, host: str = "127.0.0.1", port: int = 0,
                  ft_protocol: str = "netft", ft_port: int = 0, truth: bool = True,
                  ft_rate_hz: float = 1000.0, counts_per_force: float = 1e6, counts_per_torque: float = 1e6,
-                 link_timeout_s: float = 1.0, seed: int = 0, max_duration_s: float = 3600.0):
+                 link_timeout_s: float = 1.0, seed: int = 0, max_duration_s: float = 3600.0,
+                 command_timeout_s: float | None = COMMAND_TIMEOUT_S):
         if ft_protocol not in FT_PROTOCOLS:
             raise ConfigError(f"ft_protocol {ft_protocol!r} is invalid; valid: {', '.join(FT_PROTOCOLS)}")
         if not (np.isfinite(link_timeout_s) and link_timeout_s > 0):
             raise ConfigError(f"link_timeout_s must be > 0 s, got {link_timeout_s!r}")
+        if command_timeout_s is not None and not (np.isfinite(command_timeout_s) and command_timeout_s > 0):
+            raise ConfigError(f"command_timeout_s = {command_timeout_s!r} is invalid; valid: a number of seconds > 0, or None")
         self.cell = cell
         self.T = float(cell.period_s)
+        # whole plant periods a torque may be held before the drives hold position
+        self.command_timeout_periods = None if command_timeout_s is None else max(1, int(round(command_timeout_s / self.T)))
         self.fingerprint = int(fingerprint)
         self.truth, self.seed, self.link_timeout_s = bool(truth), int(seed), float(link_timeout_s)
         self.sock = rl.udp_socket(host, port)
@@ -145,6 +164,9 @@ class CellServer:
         self._client, self._state, self._heard = addr, ARMED, now
         self._seq, self._held, self._late, self._cycles, self._pending = 0, 0, 0, 0, None
         self._flags, self._k = 0, None
+        self._stale = 0  # plant periods since the last fresh torque
+        self._drive_hold = None  # (JointHold of robot 1, of robot 2 or None) while the drives hold position
+        self.drive_holds = self.drive_hold_periods = 0
         self._torques = SequenceTracker()  # gaps in the TORQUE numbers: datagrams lost
         self.lag_periods = 0  # plant periods not caught up after late ticks
         self._c0 = rl.LinkCounters(**{k: v for k, v in self.counters.as_dict().items()})
@@ -165,7 +187,8 @@ class CellServer:
 
     def _end(self, why: str) -> None:
         stats = self._stats()
-        entry = {"session": self.sessions, "end": why, **stats.as_dict(), "lag_periods": self.lag_periods}
+        entry = {"session": self.sessions, "end": why, **stats.as_dict(), "lag_periods": self.lag_periods,
+                 "drive_holds": self.drive_holds, "drive_hold_periods": self.drive_hold_periods}
         self.session_log.append(entry)
         print("serve-cell: session " + json.dumps(entry), flush=True)
         self._state, self._client, self._pending = IDLE, None, None
@@ -227,7 +250,7 @@ class CellServer:
         """`periods` plant periods (1, more after a late tick) on the newest command, then the next state."""
         if self._pending is not None:
             self.cell.write(self._pending.tau1, self._pending.tau2)
-            self._flags = 0
+            self._flags, self._stale, self._drive_hold = 0, 0, None
         else:
             self._held += 1
             self._flags = rl.FLAG_HELD
@@ -237,11 +260,27 @@ class CellServer:
         self._held += n - 1
         if n > 1:
             self._flags = rl.FLAG_HELD
-        for _ in range(n):
+        for k in range(n):
+            if k > 0 or self._flags:  # this plant period runs on a held torque
+                self._stale += 1
+                self._watchdog()
             self.cell.step()
         self._cycles += n
         self._seq += 1
         self._wrench = self.cell.read().wrench
+
+    def _watchdog(self) -> None:
+        """Past the command timeout, the drives hold the joints where they are (see the module docstring)."""
+        lim = self.command_timeout_periods
+        if lim is None or self._stale <= lim:
+            return
+        cell, r = self.cell, self.cell.read()
+        if self._drive_hold is None:
+            self.drive_holds += 1
+            self._drive_hold = (cell.joint_hold(1, r.q1), cell.joint_hold(2, r.q2) if r.q2 is not None else None)
+        h1, h2 = self._drive_hold
+        cell.write(h1(r.q1), None if h2 is None else h2(r.q2))
+        self.drive_hold_periods += 1
 
     def cycle(self, k: int, t: float) -> bool:
         """One server tick (the FixedRateLoop callback)."""
@@ -287,17 +326,20 @@ class CellServer:
 
 
 def main_serve(cfg: dict, *, host: str, port: int, ft_protocol: str, ft_port: int, duration_s: float,
-               sessions: int = 0, truth: bool = True, out=None) -> int:
+               sessions: int = 0, truth: bool = True, out=None, command_timeout_s: float = COMMAND_TIMEOUT_S) -> int:
     """What `compliant serve-cell` does: build the cell of `cfg`, serve it, print the URLs and stats."""
     from ..tasks import setup  # noqa: PLC0415
 
     out = out or sys.stdout
     if not (np.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"--duration-s must be > 0 s, got {duration_s!r}")
+    if not (np.isfinite(command_timeout_s) and command_timeout_s >= 0):
+        raise ConfigError(f"--command-timeout-s must be >= 0 s (0: no drive hold), got {command_timeout_s!r}")
     seed = int(cfg.get("seed", 0))
     cell = setup.build_cell(cfg, seed)
     server = CellServer(cell, fingerprint=cell_fingerprint(cfg), host=host, port=port, ft_protocol=ft_protocol,
-                        ft_port=ft_port, truth=truth, seed=seed, max_duration_s=duration_s + 5.0)
+                        ft_port=ft_port, truth=truth, seed=seed, max_duration_s=duration_s + 5.0,
+                        command_timeout_s=command_timeout_s or None)
     sys.setswitchinterval(5e-4)  # the F/T device thread must not wait 5 ms for the GIL
 
     def ready(s):

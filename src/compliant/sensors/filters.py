@@ -197,12 +197,29 @@ class KalmanVelocity:
             self.x[1] = _shape(qd0, self.n, "qd0")
         self._started = True
 
-    def step(self, z) -> np.ndarray:
-        """Update with encoder angles z (n,) [rad]; return the velocity estimate (n,) [rad/s] (own buffer)."""
+    def step(self, z, periods: int = 1) -> np.ndarray:
+        """Update with encoder angles z (n,) [rad]; return the velocity estimate (n,) [rad/s] (own buffer).
+
+        `periods`: sample periods since the last measurement (> 1 when samples
+        were missed, e.g. a networked plant that advanced several periods in
+        one message): the state is predicted over the missed ones without a
+        measurement (the Kalman filter's step for a missing sample; the gain
+        stays the steady-state one) before this update.
+        """
         if not self._started:
             self.reset(z)
             return self.qd
-        q, nu, tmp = self.q, self._nu, self._tmp
+        for _ in range(periods - 1):
+            self._predict()
+        self._predict()
+        np.subtract(z, self.q, out=self._nu)  # update with the innovation z - q
+        np.multiply(self.K, self._nu, out=self._Knu)
+        self.x += self._Knu
+        return self.qd
+
+    def _predict(self) -> None:
+        """x <- F x, in place."""
+        q, tmp = self.q, self._tmp
         # predict x <- F x, the same products and sums as row by row, in fewer NumPy calls:
         # ca: (q, qd) += (qd, qdd) T in one call (q uses the old qd), then q += qdd T^2 / 2
         np.multiply(self._x_hi, self.T, out=self._t_hi)
@@ -210,11 +227,6 @@ class KalmanVelocity:
         if self._ca:
             np.multiply(self._qdd, self._half_T2, out=tmp)
             q += tmp
-        # update with the innovation z - q
-        np.subtract(z, q, out=nu)
-        np.multiply(self.K, nu, out=self._Knu)
-        self.x += self._Knu
-        return self.qd
 
     # ------------------------------------------------------------------ analysis
     def _response(self, f_hz) -> np.ndarray:
@@ -403,12 +415,13 @@ class DifferenceVelocity:
             self.lp.reset(self.qd.copy())
         self._started = True
 
-    def step(self, z) -> np.ndarray:
+    def step(self, z, periods: int = 1) -> np.ndarray:
+        """(z - q_prev) / (periods T): `periods` sample periods since the last measurement (KalmanVelocity.step)."""
         if not self._started:
             self.reset(z)
             return self.qd
         np.subtract(z, self.q_prev, out=self.qd)
-        self.qd /= self.T
+        self.qd /= self.T if periods == 1 else periods * self.T
         self.q_prev[:] = z
         if self.lp is not None:
             return self.lp.step(self.qd)

@@ -292,7 +292,7 @@ class Cell:
             raise ConfigError("hold_robot2: the cell has no robot 2 (CellConfig.robot2 = False)")
         self._hold = None
         if on:
-            self._hold = self._joint_hold(2, self.home_q2 if q_ref is None else q_ref)
+            self._hold = self.joint_hold(2, self.home_q2 if q_ref is None else q_ref)
 
     def static_torque(self, which: int, q) -> np.ndarray:
         """g(q) + tau_spr(q) [N m] of robot `which` (1 or 2) from the plant's Robot objects, robot 2 with the held plate's load."""
@@ -300,7 +300,7 @@ class Cell:
             raise ConfigError(f"static_torque: robot must be 1{' or 2' if self.robot2 is not None else ''}, got {which!r}")
         return self._static_model(which).static_torque(q)
 
-    def _joint_hold(self, which: int, q_ref) -> JointHold:
+    def joint_hold(self, which: int, q_ref) -> JointHold:
         """A new JointHold of robot 1 or 2 with the config's gains and effects; robot 2 carries the held plate."""
         c = self.config
         robot = self.robot1 if which == 1 else self.robot2
@@ -309,7 +309,7 @@ class Cell:
 
     def _static_model(self, which: int) -> JointHold:
         if which not in self._holds:
-            self._holds[which] = self._joint_hold(which, self.home_q1 if which == 1 else self.home_q2)
+            self._holds[which] = self.joint_hold(which, self.home_q1 if which == 1 else self.home_q2)
         return self._holds[which]
 
     def plate_load_F(self) -> Body:

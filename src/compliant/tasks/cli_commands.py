@@ -57,7 +57,8 @@ def cmd_serve_cell(args) -> int:
     cfg = load_config(args.name, args.config, args.set, args.seed)
     ft_port = args.ft_port if args.ft_port is not None else (49152 if args.ft_protocol == "netft" else 1502)
     return main_serve(cfg, host=args.host, port=args.port, ft_protocol=args.ft_protocol, ft_port=ft_port,
-                      duration_s=args.duration_s, sessions=args.sessions, truth=not args.no_truth)
+                      duration_s=args.duration_s, sessions=args.sessions, truth=not args.no_truth,
+                      command_timeout_s=args.command_timeout_s)
 
 
 def cmd_compare(args) -> int:

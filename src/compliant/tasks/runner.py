@@ -112,6 +112,8 @@ class Experiment:
         self.tau1 = np.zeros(6)
         self.completed = False
         self.t_trip = None
+        self._t_plant = 0.0  # plant time of the last reading (Reading.t)
+        self._periods = 1  # plant periods that reading advanced
 
     # ------------------------------------------------------------------ pieces of one cycle
     def _robot2(self, reading, t) -> np.ndarray:
@@ -120,7 +122,8 @@ class Experiment:
         m = self.m2
         m.t = t
         m.q[:] = q2
-        m.qd[:] = self.kv2.step(q2)
+        if self._periods:
+            m.qd[:] = self.kv2.step(q2, self._periods)
         m.terms = self.terms2.update(m.q, m.qd)
         r = self.ref2
         if self.q2_traj is not None and self.phases.t_circle is not None:
@@ -135,7 +138,15 @@ class Experiment:
         m = self.m1
         m.t = t
         m.q[:] = reading.q1
-        m.qd[:] = self.kv1.step(reading.q1)
+        # plant periods since the reading the velocity filters last took: 1 in process. A networked
+        # plant's clock runs while this loop stalls: the newest state can be several periods on (the
+        # filters predict over the ones they did not see instead of reading the jump as speed) or
+        # the one already taken (0: nothing new to filter, the estimate stands)
+        n = round((reading.t - self._t_plant) / self.T)
+        self._periods = n if n > 0 else 0
+        if n > 0:
+            self._t_plant = reading.t
+            m.qd[:] = self.kv1.step(reading.q1, n)
         T = self.terms.update(m.q, m.qd, self.f_e)  # tool length from the last cycle's f_e
         m.terms = T
         if self.comp is not None:
@@ -263,6 +274,7 @@ class Experiment:
     def run(self, progress: Progress) -> dict:
         cfg = self.cfg
         self.cell.reset()
+        self._t_plant = self.cell.read().t - self.T  # the first reading is one period on
         self.kv1.reset(self.cell.read().q1)
         self.kv2.reset(self.cell.read().q2)
         self.ref2.q[:] = self.cell.home_q2
