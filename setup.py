@@ -1,12 +1,20 @@
-"""Build of the optional compiled control cycle, `compliant._native` (native/control.cpp).
+"""Build of the two optional extensions (everything else about the package is in pyproject.toml).
 
-Everything else about the package is in pyproject.toml. The extension is
+`compliant._native` (native/control.cpp), the compiled control cycle:
 header-only C++17 against Pinocchio (the `libpinocchio` wheel's headers),
 Eigen (`cmeel-eigen`) and pybind11, all build requirements; it links no
 Pinocchio library, so it does not depend on the ABI of the `pin` package
-installed beside it. It is optional: without a C++ compiler the build goes
-on, `compliant` runs every controller in Python, and
-`compliant.control.native.WHY_NOT` says why.
+installed beside it.
+
+`compliant._plant` (native/plant.cpp), the cell's physics substeps through
+MuJoCo's C API: compiled against the headers of the `mujoco` wheel (a build
+requirement); it links no MuJoCo library either (it looks the functions up
+in the libmujoco of the installed `mujoco` package at run time) and is used
+only when that package is the version whose headers it was built with.
+
+Both are optional: without a C++ compiler the build goes on, `compliant`
+runs everything in Python, and `compliant.control.native.WHY_NOT` /
+`compliant.sim.substeps.WHY_NOT` say why.
 """
 
 import os
@@ -39,6 +47,16 @@ def _cmeel_include_dirs() -> list[str]:
     return found
 
 
+def _mujoco_include_dir() -> str | None:
+    """The `mujoco` wheel's C headers (mujoco/include), if the package is importable here."""
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    inc = Path(mujoco.__file__).parent / "include"
+    return str(inc) if (inc / "mujoco" / "mujoco.h").is_file() else None
+
+
 def _extensions() -> list[Extension]:
     if os.environ.get("COMPLIANT_NO_NATIVE"):
         return []
@@ -46,13 +64,27 @@ def _extensions() -> list[Extension]:
         import pybind11
     except ImportError:
         return []
-    return [
+    flags = ["-std=c++17", "-O3", "-fvisibility=hidden", "-Wno-deprecated-declarations"]
+    plant = []
+    mj_inc = _mujoco_include_dir()
+    if mj_inc is not None and sys.platform != "win32":  # dlopen / dlsym
+        plant.append(Extension(
+            "compliant._plant",
+            sources=["native/plant.cpp"],
+            include_dirs=[pybind11.get_include(), mj_inc],
+            define_macros=[("NDEBUG", None)],
+            extra_compile_args=flags,
+            libraries=["dl"] if sys.platform.startswith("linux") else [],
+            language="c++",
+            optional=True,
+        ))
+    return plant + [
         Extension(
             "compliant._native",
             sources=["native/control.cpp"],
             include_dirs=[pybind11.get_include(), *_cmeel_include_dirs()],
             define_macros=PINOCCHIO_DEFINES,
-            extra_compile_args=["-std=c++17", "-O3", "-fvisibility=hidden", "-Wno-deprecated-declarations"],
+            extra_compile_args=flags,
             language="c++",
             optional=True,
         )

@@ -189,10 +189,17 @@ def test_end_to_end_short_run_structure():
     assert all("function" in h and "share" in h for h in p["hot_own"])
     # cProfile bookkeeping: one mj_step per physics step, period / dt of them per control cycle
     cp = r["cprofile"]
-    assert set(cp["engine_us_per_call"]) == {"mj_step", "mj_forward"}
-    steps = [h for h in cp["top_own"] if h["function"].endswith(".mj_step>")]
-    assert steps and steps[0]["calls_per_cycle"] == pytest.approx(run["control_period_s"] / run["physics_dt_s"],
-                                                                   rel=0.01)
+    from compliant.sim import substeps
+
+    if substeps.WHY_NOT:  # the Python substeps: one mj_step per physics step, period / dt of them per cycle
+        assert set(cp["engine_us_per_call"]) == {"mj_step", "mj_forward"}
+        steps = [h for h in cp["top_own"] if h["function"].endswith(".mj_step>")]
+        per_cycle = run["control_period_s"] / run["physics_dt_s"]
+    else:  # the compiled ones: one call per control period
+        assert set(cp["engine_us_per_call"]) >= {"plant_period"}
+        steps = [h for h in cp["top_own"] if h["function"].endswith("compliant._plant.run>")]
+        per_cycle = 1.0
+    assert steps and steps[0]["calls_per_cycle"] == pytest.approx(per_cycle, rel=0.01)
 
 
 def test_memory_child_reports_peaks():

@@ -202,10 +202,13 @@ def test_compensation_torque_is_the_sum_of_its_terms_and_a_new_array(switches):
 
 
 def _pressing_run(reuse_stages: bool, cycles: int = 400):
-    """Robot 1 pushes its ball into robot 2's held plate (contact, stiction, spring); every step's state."""
+    """Robot 1 pushes its ball into robot 2's held plate (contact, stiction, spring); every step's state.
+
+    The Python substeps (tests/test_plant_native.py holds the compiled ones to these).
+    """
     from compliant.sim import CellGeometry
 
-    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004)), seed=5)
+    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004), backend="python"), seed=5)
     if not reuse_stages:
         cell._integrate = None  # every substep a plain mj_step
     cell.hold_robot2()
@@ -235,7 +238,7 @@ def test_state_changed_behind_the_cells_back_takes_a_full_step():
     """A state that is not the one the last mj_forward saw (time moved) makes the first substep a full mj_step."""
     import mujoco
 
-    cell = Cell(CellConfig(), seed=1)
+    cell = Cell(CellConfig(backend="python"), seed=1)
     cell.step()
     assert cell._fwd_time == cell.data.time
     mujoco.mj_step(cell.model, cell.data)  # someone stepped the data directly

@@ -184,10 +184,12 @@ def cprofile_summary(prof: cProfile.Profile, cycles: int, top: int = 20) -> dict
                      "own_share": tt / total if total else 0.0})
     rows.sort(key=lambda r: r["own_s"], reverse=True)
     # per-call cost of the physics engine inside the run (C calls: little tracing overhead)
-    engine = {name: 1e6 * r["own_s"] / r["calls"] for r in rows for name in ENGINE_CALLS
-              if r["calls"] and r["function"].endswith(f".{name}>")}
+    engine = {name: 1e6 * r["own_s"] / r["calls"] for r in rows for name, suffix in ENGINE_CALLS.items()
+              if r["calls"] and r["function"].endswith(suffix)}
     return {"method": "cProfile (deterministic; tracing overhead inflates small calls)", "total_s": total,
             "cycles": cycles, "top_own": rows[:top], "engine_us_per_call": engine}
 
 
-ENGINE_CALLS = ("mj_step", "mj_forward")
+# name -> how cProfile names the C call: MuJoCo's Python functions, or the compiled substeps
+# (compliant._plant: a whole control period, every substep and the control instant's mj_forward)
+ENGINE_CALLS = {"mj_step": ".mj_step>", "mj_forward": ".mj_forward>", "plant_period": "compliant._plant.run>"}

@@ -39,6 +39,7 @@ from .hold import JointHold
 from .inertia import Body
 from .scene import PLATE_JOINTS, build_scene
 from .sensors import Encoders, FTSensor
+from .substeps import compiled_substeps
 
 
 
@@ -130,6 +131,7 @@ class Cell:
         self._tau_max1 = np.array(self.robot1.limits.tau_max)
         self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
         self._views()
+        self._substeps = compiled_substeps(self, config.backend)  # None: the Python loop of `step`
         self._hold: JointHold | None = None
         self._holds: dict = {}
         self._tau2_written = False
@@ -324,26 +326,13 @@ class Cell:
         if self._hold is not None and not self._tau2_written:
             tau2 = self._hold(self._reading.q2)
             self._ctrl[self._s_a2] = self._clip(tau2, self._tau_max2, self._tau_max2_l, "tau2_saturated")
-        apply, step = self._forces.apply, mujoco.mj_step
-        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc  # views into MjData, valid across steps
-        contacts = 0
-        opt = m.opt
-        flags = opt.disableflags
-        opt.disableflags = flags | self._nosensor  # no sensor stage inside the substeps (see _views)
-        try:
-            apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
-            if self._fwd_time == d.time and self._integrate is not None:  # the state the last mj_forward saw: its position and velocity
-                self._step_after_forward(m, d)  # stages still hold (only ctrl and qfrc_applied are new)
-            else:
-                step(m, d)
-            contacts += d.ncon > 0
-            for _ in range(self.n_substeps - 1):
-                apply(qpos, qvel, qfrc)
-                step(m, d)
-                contacts += d.ncon > 0
-        finally:
-            opt.disableflags = flags
-        mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
+        # the state the last mj_forward saw: its position and velocity stages still hold for the
+        # first substep (only ctrl and qfrc_applied are new since)
+        reuse = self._fwd_time == d.time and self._integrate is not None
+        if self._substeps is not None:
+            contacts = self._substeps.run(reuse)  # the loop below, in C (sim/substeps.py)
+        else:
+            contacts = self._python_substeps(m, d, reuse)
         self._fwd_time = d.time
         cnt = self.counters
         cnt["physics_steps"] += self.n_substeps
@@ -355,6 +344,30 @@ class Cell:
         if r.status:
             cnt["ft_saturated"] += 1
         return r
+
+    def _python_substeps(self, m, d, reuse: bool) -> int:
+        """The n physics substeps of a control period and the control instant's mj_forward; substeps in contact."""
+        apply, step = self._forces.apply, mujoco.mj_step
+        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc  # views into MjData, valid across steps
+        contacts = 0
+        opt = m.opt
+        flags = opt.disableflags
+        opt.disableflags = flags | self._nosensor  # no sensor stage inside the substeps (see _views)
+        try:
+            apply(qpos, qvel, qfrc)  # friction correction, then the tool spring
+            if reuse:
+                self._step_after_forward(m, d)
+            else:
+                step(m, d)
+            contacts += d.ncon > 0
+            for _ in range(self.n_substeps - 1):
+                apply(qpos, qvel, qfrc)
+                step(m, d)
+                contacts += d.ncon > 0
+        finally:
+            opt.disableflags = flags
+        mujoco.mj_forward(m, d)  # sensors and contacts at the control instant
+        return contacts
 
     def _step_after_forward(self, m, d) -> None:
         """mj_step without re-running the position and velocity stages the control instant's mj_forward left.

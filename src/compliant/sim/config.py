@@ -35,6 +35,9 @@ class CellConfig:
         (values below that raise). contact_dampratio: its damping ratio.
     hold_kp [1/s^2], hold_kd [1/s]: joint computed-torque gains of the simple
         robot-2 hold (`Cell.hold_robot2`), as the task schema's robot2.kp/kd.
+    backend: the physics substeps in C ("auto": when `compliant._plant` is
+        built for this MuJoCo; "compiled": required; "python"), `sim.substeps`.
+        Not a plant parameter: the two agree to round-off.
     """
 
     timestep_s: float = 0.001
@@ -53,6 +56,7 @@ class CellConfig:
     tool: SpringToolModel = field(default_factory=SpringToolModel)
     ft: FTSensorConfig = field(default_factory=FTSensorConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    backend: str = "auto"
 
     def __post_init__(self):
         dt = self.timestep_s
@@ -84,6 +88,8 @@ class CellConfig:
             if v.shape != (6,) or not np.all(np.isfinite(v)) or np.any(v < 0):
                 raise ConfigError(f"CellConfig.{name} = {getattr(self, name)!r} is invalid; valid: 6 numbers >= 0")
             object.__setattr__(self, name, tuple(float(x) for x in v))
+        if self.backend not in ("auto", "compiled", "python"):
+            raise ConfigError(f"CellConfig.backend = {self.backend!r} is invalid; valid: auto, compiled, python")
         for name, cls in (("geometry", CellGeometry), ("tool", SpringToolModel), ("ft", FTSensorConfig), ("encoder", EncoderConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"CellConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")

@@ -1,0 +1,108 @@
+"""The compiled physics substeps (`compliant._plant`, native/plant.cpp) against the Python loop of `Cell.step`.
+
+The compiled loop must give the states the Python loop gives (it does the
+same MuJoCo calls; its force arithmetic is NumPy's, replicated), refuse a
+MuJoCo it was not built for, and leave the Python loop in charge of what it
+does not cover. CI sets COMPLIANT_REQUIRE_NATIVE=1, so a build that lost
+the extension fails here instead of skipping.
+"""
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from compliant.errors import ConfigError
+from compliant.sim import Cell, CellConfig, CellGeometry
+from compliant.sim import substeps as sub
+
+if os.environ.get("COMPLIANT_REQUIRE_NATIVE") and sub.WHY_NOT:
+    pytest.fail(f"COMPLIANT_REQUIRE_NATIVE is set but {sub.WHY_NOT}", pytrace=False)
+needs_plant = pytest.mark.skipif(bool(sub.WHY_NOT), reason=sub.WHY_NOT or "compiled plant not built")
+
+
+def pressing_run(backend: str, cycles: int = 300, **cfg):
+    """Robot 1 pushes its ball into the held plate while its wrist swings: contact, stiction, spring."""
+    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004), backend=backend, **cfg), seed=5)
+    cell.hold_robot2()
+    push = cell.robot1.jacob0(cell.read().q1, "tip")[:3].T @ np.array([0.0, 60.0, 0.0])
+    out = []
+    for k in range(cycles):
+        q1 = cell.read().q1
+        cell.write(cell.static_torque(1, q1) + push * min(1.0, k / 100) + 5.0 * np.sin(0.05 * k))
+        r = cell.step()
+        d = cell.data
+        out.append(np.r_[d.qpos, d.qvel, d.qfrc_applied, d.sensordata, r.wrench, d.ncon, d.time])
+    return np.array(out), cell
+
+
+@needs_plant
+@pytest.mark.parametrize("cfg", [{}, {"friction": False}], ids=["friction", "no-friction"])
+def test_compiled_substeps_give_the_python_loops_states(cfg):
+    fast, cell = pressing_run("compiled", **cfg)
+    slow, ref = pressing_run("python", **cfg)
+    assert cell._substeps is not None and ref._substeps is None
+    assert fast[:, -2].max() > 0  # in contact
+    assert all(np.array_equal(cell.counters[k], ref.counters[k]) for k in ref.counters)
+    # same MuJoCo calls and NumPy's interp replicated; the friction matrices have one or two non-zero
+    # entries per row, so BLAS and the plain loop sum the same terms: equal to the last bit (measured;
+    # a BLAS that fused the two multiply-adds of the wrist coupling row would differ at round-off)
+    assert np.array_equal(fast, slow), np.abs(fast - slow).max()
+
+
+@needs_plant
+def test_compiled_forces_equal_plant_forces_over_the_whole_table():
+    cell = Cell(CellConfig(backend="compiled"))
+    d, f = cell.data, cell._forces
+    rng = np.random.default_rng(4)
+    for scale in (0.0, 1e-4, 0.01, 0.2, 3.0, 50.0):  # at rest, inside the Stribeck table, beyond |u| = 20
+        for x in (-0.001, 0.0, 1e-6, 0.004, 0.0219, 0.05):  # spring: released, on the table, past the stop
+            d.qvel[:] = rng.normal(size=d.qvel.size) * scale
+            d.qpos[cell._q_spring] = x
+            want = np.empty(d.qvel.size)
+            f.apply(d.qpos, d.qvel, want)
+            d.qfrc_applied[:] = rng.normal(size=d.qvel.size)  # garbage both must overwrite
+            cell._substeps.apply()
+            np.testing.assert_allclose(d.qfrc_applied, want, rtol=1e-14, atol=1e-14)
+            assert cell._substeps.spring(x) == f.spring.force(x)
+    cell.reset()
+
+
+def test_backend_switch_is_checked_and_python_takes_the_plain_loop(monkeypatch):
+    with pytest.raises(ConfigError, match="backend = 'fast'.*auto, compiled, python"):
+        CellConfig(backend="fast")
+    assert Cell(CellConfig(backend="python"))._substeps is None
+    monkeypatch.setattr(sub, "WHY_NOT", "compliant._plant is not built (test)")
+    assert Cell(CellConfig(backend="auto"))._substeps is None
+    with pytest.raises(ConfigError, match="'compiled' requested but compliant._plant is not built"):
+        Cell(CellConfig(backend="compiled"))
+
+
+@needs_plant
+def test_unsupported_friction_falls_back_or_refuses():
+    from compliant.dynamics.friction import FrictionModel
+    from compliant.robots import rx160
+
+    r1 = rx160()
+    p = r1.friction.params
+    r1.friction = FrictionModel(dataclasses.replace(
+        p, stribeck_exponent=np.r_[p.stribeck_exponent[:5], p.stribeck_exponent[5] + 0.5]))
+    cell = Cell(CellConfig(backend="auto"), robot1=r1)
+    assert cell._substeps is None and "Stribeck exponents differ" in sub.unsupported(cell)
+    with pytest.raises(ConfigError, match="Stribeck exponents differ"):
+        Cell(CellConfig(backend="compiled"), robot1=r1)
+
+
+@needs_plant
+def test_a_data_layout_that_does_not_match_is_refused():
+    from compliant import _plant
+
+    cell = Cell(CellConfig(backend="python"))
+    f, d = cell._forces, cell.data
+    with pytest.raises(RuntimeError, match="layout"):
+        _plant.Substeps(model=cell.model._address, data=d._address, lib=sub.mujoco_library(), qpos=d.qpos.copy(),
+                        qvel=d.qvel, qfrc=d.qfrc_applied, Ku=f._Ku, KTdF=f._KTdF, U=f._U, G=f._G,
+                        spring_q=f.spring.q, spring_v=f.spring.v, spring_f=f.spring.table.forces,
+                        spring_h=f.spring.table.h, substeps=4)
+    assert _plant.MUJOCO_HEADER_VERSION == __import__("mujoco").mj_version()
