@@ -169,3 +169,38 @@ def test_export_bad_format_names_valid_ones(tmp_path):
     with pytest.raises(ConfigError, match="'xlsx'.*csv, mat"):
         export(run, "xlsx")
     assert not (run / "log.xlsx").exists()
+
+
+@pytest.mark.parametrize("flush_every", [1, 3, 250])
+def test_background_writer_writes_the_same_parts_in_order(tmp_path, flush_every):
+    rows = [_row(i) for i in range(20)]
+    for name, bg in (("fg", False), ("bg", True)):
+        with LogWriter(tmp_path / name, COLS, flush_every=flush_every, background=bg) as w:
+            for r in rows:
+                w.append(r)
+                w.append_values((r["t"], r["phase"], r["q"], r["p"]))
+    fg, bg = sorted((tmp_path / "fg").glob("part-*")), sorted((tmp_path / "bg").glob("part-*"))
+    assert [p.name for p in fg] == [p.name for p in bg] and len(bg) == -(-40 // flush_every)
+    for a, b in zip(fg, bg):
+        assert pq.read_table(a).equals(pq.read_table(b))
+    assert not list((tmp_path / "bg").glob(".*.tmp")) and w._thread is None  # joined on close
+
+
+def test_background_writer_error_reaches_the_loop_and_a_safety_stop_still_flushes(tmp_path, monkeypatch):
+    w = LogWriter(tmp_path / "log", COLS, flush_every=2, background=True)
+
+    def broken(final, bufs, n):
+        raise OSError("disk full (test)")
+
+    monkeypatch.setattr(w, "_write_part", broken)
+    with pytest.raises(ConfigError, match="writing a part failed: disk full"):
+        for i in range(4):  # two parts for the writer: the next flush or the close reports the failure
+            w.append(_row(i))
+        w.close()
+    w.close()  # the writer is gone either way; closing again is a no-op
+    assert w._thread is None and not list((tmp_path / "log").glob("part-*"))
+    with pytest.raises(SafetyTrip):
+        with LogWriter(tmp_path / "ok", COLS, flush_every=250, background=True) as w2:
+            w2.append(_row(0))
+            raise SafetyTrip("joint 2 torque limit", t=0.004)
+    assert read_log(tmp_path / "ok")["q"].shape == (1, 6)

@@ -19,6 +19,18 @@ therefore loses at most the rows appended since the last flush
 on any exit, including an exception. Parts are not fsync'ed: this protects
 against a dying process, not against power loss (pass `fsync=True` for that).
 
+Background writing (`background=True`, what the experiment runner uses).
+Encoding and writing a part takes about 2 ms, half a control period, once a
+second: in the loop's thread that is an overrun on a real-time loop and
+~9 us per cycle of a simulated run. With `background=True`, `flush()` hands
+the full buffers to one writer thread (pyarrow releases the GIL while it
+encodes and writes, so on a second core it costs the loop nearly nothing)
+and the loop goes on in a second set of buffers. Parts keep their order and
+their tmp-then-rename writing; `close()` (and so `with`) waits until every
+part is on disk, and an error in the writer is raised by the next `flush` or
+`close`. A crash of the process then loses at most the rows of the part in
+flight as well (two flushes' worth).
+
 Columns. A log has column *groups*: a scalar (`t`, `phase`) or a vector
 (`q`, `f_e`). In the file each vector is split into flat columns named
 `<group>_<component>`; components are `1..k` for joint vectors (`q_1..q_6`,
@@ -44,7 +56,9 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import re
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -196,7 +210,8 @@ class LogWriter:
     """
 
     def __init__(self, path, columns=EXPERIMENT_COLUMNS, flush_every: int = 250,
-                 overwrite: bool = False, fsync: bool = False, compression: str = "snappy"):
+                 overwrite: bool = False, fsync: bool = False, compression: str = "snappy",
+                 background: bool = False):
         if isinstance(flush_every, bool) or not isinstance(flush_every, (int, np.integer)) or flush_every < 1:
             raise ConfigError(f"flush_every must be an int >= 1 (rows), got {flush_every!r}")
         self.columns = _normalise(columns)
@@ -218,16 +233,34 @@ class LogWriter:
         for c in self.columns:
             fields += [pa.field(f, pa.from_numpy_dtype(np.dtype(c.dtype))) for f in c.flat]
         self._schema = pa.schema(fields, metadata={_META_KEY: self._meta_json.encode()})
-        self._bufs = {c.name: np.zeros((self.flush_every, c.width), dtype=c.dtype) for c in self.columns}
         self._vec = {c.name: (c.width if c.components else 0) for c in self.columns}
-        self._slots = [(c.name, self._vec[c.name], self._bufs[c.name]) for c in self.columns]
-        # append_values: one row setter per group (scalars through a 1-D view of their (rows, 1) buffer)
-        self._setters = [(b if c.components else b[:, 0]).__setitem__ for c, b in
-                         ((c, self._bufs[c.name]) for c in self.columns)]
+        self._use(self._new_buffers())
         self._n = 0
         self._part = 0
         self.rows_written = 0
         self.closed = False
+        # background writing: the writer thread, its queue of (final path, buffers, rows) and a pool of
+        # two buffer sets (the one being filled and the one being written; flush waits for a free one)
+        self._thread = None
+        self._error: BaseException | None = None  # the writer's first failure (later parts are not written)
+        self._reported = False
+        if background:
+            self._free: queue.Queue = queue.Queue()
+            self._free.put(self._new_buffers())
+            self._jobs: queue.Queue = queue.Queue()
+            self._thread = threading.Thread(target=self._writer, name=f"LogWriter {self.path}", daemon=True)
+            self._thread.start()
+
+    def _new_buffers(self) -> dict[str, np.ndarray]:
+        return {c.name: np.zeros((self.flush_every, c.width), dtype=c.dtype) for c in self.columns}
+
+    def _use(self, bufs: dict[str, np.ndarray]) -> None:
+        """Make `bufs` the buffers appends go to."""
+        self._bufs = bufs
+        self._slots = [(c.name, self._vec[c.name], bufs[c.name]) for c in self.columns]
+        # append_values: one row setter per group (scalars through a 1-D view of their (rows, 1) buffer)
+        self._setters = [(b if c.components else b[:, 0]).__setitem__ for c, b in
+                         ((c, bufs[c.name]) for c in self.columns)]
 
     def append(self, row: dict) -> None:
         """Buffer one row: `row[name]` is a scalar or a length-k vector for every group."""
@@ -284,16 +317,56 @@ class LogWriter:
                           f"columns are {list(self._vec)}")
 
     def flush(self) -> Path | None:
-        """Write the buffered rows as the next part file; return its path (None if nothing was buffered)."""
+        """Write the buffered rows as the next part file; return its path (None if nothing was buffered).
+
+        With `background=True` the part is written by the writer thread: the path is where it will be.
+        """
+        self._raise_writer_error()
+        return self._flush()
+
+    def _flush(self) -> Path | None:
         n = self._n
         if n == 0:
             return None
+        final = self.path / f"part-{self._part:05d}.parquet"
+        if self._thread is None:
+            self._write_part(final, self._bufs, n)
+        else:
+            full = self._bufs
+            self._use(self._free.get())  # the other set (waits only if the writer is a whole part behind)
+            self._jobs.put((final, full, n))
+        self._part += 1
+        self.rows_written += n
+        self._n = 0
+        return final
+
+    def _writer(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            final, bufs, n = job
+            try:
+                if self._error is None:
+                    self._write_part(final, bufs, n)
+            except BaseException as e:  # noqa: BLE001  (handed to the loop's thread, raised there)
+                self._error = e
+            finally:
+                self._free.put(bufs)
+
+    def _raise_writer_error(self, again: bool = True) -> None:
+        """Raise the writer thread's failure (every flush after it; `close` only if nobody was told yet)."""
+        e = self._error
+        if e is not None and (again or not self._reported):
+            self._reported = True
+            raise ConfigError(f"log {self.path}: writing a part failed: {e}") from e
+
+    def _write_part(self, final: Path, bufs: dict[str, np.ndarray], n: int) -> None:
         arrays = []
         for c in self.columns:
-            b = self._bufs[c.name]
+            b = bufs[c.name]
             arrays += [pa.array(b[:n, j]) for j in range(c.width)]
         table = pa.Table.from_arrays(arrays, schema=self._schema)
-        final = self.path / f"part-{self._part:05d}.parquet"
         tmp = self.path / f".{final.name}.tmp"
         # no dictionary encoding (useless for float signals) and statistics only
         # on t and phase: halves the cost of a part (about 1 ms for 85 columns)
@@ -303,16 +376,23 @@ class LogWriter:
             with open(tmp, "rb") as fh:
                 os.fsync(fh.fileno())
         os.replace(tmp, final)
-        self._part += 1
-        self.rows_written += n
-        self._n = 0
-        return final
 
     def close(self) -> None:
-        """Flush what is buffered; later appends are refused. Safe to call twice."""
-        if not self.closed:
-            self.flush()
-            self.closed = True
+        """Flush what is buffered and wait for every part to be written; later appends are refused.
+
+        Safe to call twice. Raises (ConfigError) if the writer thread failed on a part.
+        """
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._flush()  # after a reported writer failure too: close ends the writer either way
+        finally:
+            if self._thread is not None:
+                self._jobs.put(None)
+                self._thread.join()
+                self._thread = None
+        self._raise_writer_error(again=False)
 
     def __enter__(self):
         return self

@@ -107,7 +107,8 @@ class Experiment:
         self.ident = None
         self.q2_traj = None
         self.out_dir = out_dir
-        self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"])
+        self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"],
+                             background=True)  # parts encoded and written by a second thread (analysis.log)
         self.f_e = np.zeros(6)
         self.tau1 = np.zeros(6)
         self.completed = False
