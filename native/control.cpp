@@ -883,8 +883,46 @@ void bind_law(py::class_<Law>& c) {
       });
 }
 
+// KalmanVelocity.step (sensors/filters.py) on its own arrays: x (k, n) rows q, qd(, qdd), steady gains K
+// (k, n), encoder angles z (n,). Predict x <- F x over `periods` periods (the missed ones without an
+// update), then update x += K (z - q); the same operations in the same order as the NumPy lines.
+void kalman_step(py::handle x_h, py::handle K_h, py::handle z_h, double T, double half_T2, int periods, bool ca) {
+  static PyObject* const wx = PyUnicode_InternFromString("KalmanVelocity.x");
+  static PyObject* const wK = PyUnicode_InternFromString("KalmanVelocity.K");
+  static PyObject* const wz = PyUnicode_InternFromString("z");
+  const auto* xa = py::detail::array_proxy(x_h.ptr());
+  if (!py::detail::npy_api::get().PyArray_Check_(x_h.ptr()) || xa->nd != 2)
+    throw py::type_error("compiled Kalman step: x must be a 2-D NumPy array");
+  const py::ssize_t k = xa->dimensions[0], n = xa->dimensions[1];
+  if (k != (ca ? 3 : 2)) throw py::value_error("compiled Kalman step: x must have 3 rows (ca) or 2 (cv)");
+  double* x = data_of(x_h, 2, k, n, 'C', true, wx);
+  const double* K = data_of(K_h, 2, k, n, 'C', false, wK);
+  const auto* za = array_of(z_h, 1, n, 0, 'A', false, wz);
+  double* q = x;
+  double* qd = x + n;
+  for (int p = 0; p < (periods > 1 ? periods : 1); ++p) {  // as the Python: at least one prediction
+    if (ca) {
+      double* qdd = x + 2 * n;
+      for (py::ssize_t j = 0; j < n; ++j) {
+        const double dq = qd[j] * T, dqd = qdd[j] * T;  // (q, qd) += (qd, qdd) T from the old values
+        q[j] += dq;
+        qd[j] += dqd;
+        q[j] += qdd[j] * half_T2;
+      }
+    } else {
+      for (py::ssize_t j = 0; j < n; ++j) q[j] += qd[j] * T;
+    }
+  }
+  for (py::ssize_t j = 0; j < n; ++j) {
+    const double nu = at(za, j) - q[j];
+    for (py::ssize_t r = 0; r < k; ++r) x[r * n + j] += K[r * n + j] * nu;
+  }
+}
+
 PYBIND11_MODULE(_native, m) {
   m.doc() = "The compiled control cycle of compliant.control (see native/control.cpp).";
+  m.def("kalman_step", &kalman_step, py::arg("x"), py::arg("K"), py::arg("z"), py::arg("T"), py::arg("half_T2"),
+        py::arg("periods"), py::arg("ca"));
   using V6 = Eigen::Ref<const Vec6>;
 
   py::class_<Terms>(m, "Terms", py::dynamic_attr())

@@ -21,7 +21,9 @@
 #include <dlfcn.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
@@ -37,12 +39,14 @@ namespace {
 using StepFn = void (*)(const mjModel*, mjData*);
 using SkipFn = void (*)(const mjModel*, mjData*, int, int);
 using VersionFn = int (*)();
+using ContactForceFn = void (*)(const mjModel*, const mjData*, int, mjtNum*);
 
 struct Api {
   StepFn step = nullptr, forward = nullptr, check_pos = nullptr, check_vel = nullptr, check_acc = nullptr;
   StepFn euler = nullptr, implicit = nullptr;
   SkipFn forward_skip = nullptr;
   VersionFn version = nullptr;
+  ContactForceFn contact_force = nullptr;
 };
 
 template <class F>
@@ -66,6 +70,7 @@ Api load_api(const std::string& path) {
   a.euler = symbol<StepFn>(lib, "mj_Euler");
   a.implicit = symbol<StepFn>(lib, "mj_implicit");
   a.version = symbol<VersionFn>(lib, "mj_version");
+  a.contact_force = symbol<ContactForceFn>(lib, "mj_contactForce");
   return a;
 }
 
@@ -204,6 +209,130 @@ class Substeps {
     return f0 + (u - static_cast<double>(i)) * (sf_[i + 1] - f0);
   }
 
+  // Cell.contact: the force of geom `plate` on geom `ball` summed over their contacts, in W [N] (f_W),
+  // and the last contact's position (p_W); returns whether they touch. mj_contactForce gives the force
+  // on geom[1] from geom[0] in the contact frame (rows of `frame` are its axes in W).
+  bool contact(int ball, int plate, py::array_t<double, py::array::c_style> f_W, py::array_t<double, py::array::c_style> p_W) {
+    if (f_W.size() != 3 || p_W.size() != 3) throw std::invalid_argument("f_W and p_W must hold 3 values");
+    double* f = f_W.mutable_data();
+    double* p = p_W.mutable_data();
+    f[0] = f[1] = f[2] = 0.0;
+    bool touching = false;
+    mjtNum f6[6];
+    for (int i = 0; i < d_->ncon; ++i) {
+      const mjContact& c = d_->contact[i];
+      const int g1 = c.geom[0], g2 = c.geom[1];
+      if (!((g1 == ball && g2 == plate) || (g1 == plate && g2 == ball))) continue;
+      api_.contact_force(m_, d_, i, f6);
+      const double s = g2 == ball ? 1.0 : -1.0;
+      for (int r = 0; r < 3; ++r)  // frame^T f6[:3], the same three products and sums as NumPy's
+        f[r] += s * (c.frame[r] * f6[0] + c.frame[3 + r] * f6[1] + c.frame[6 + r] * f6[2]);
+      p[0] = c.pos[0];
+      p[1] = c.pos[1];
+      p[2] = c.pos[2];
+      touching = true;
+    }
+    return touching;
+  }
+
+  // Cell.write's actuators: ctrl addresses and torque limits of robot 1 and robot 2 (empty: no robot 2);
+  // limits: clip to +-tau_max (CellConfig.torque_limits); sat1, sat2: the int64 saturation counters.
+  void set_actuators(std::vector<int> a1, std::vector<double> max1, std::vector<int> a2, std::vector<double> max2,
+                     bool limits, py::array sat1, py::array sat2) {
+    for (const py::array* c : {&sat1, &sat2})  // counted in place: the caller's own arrays, never a converted copy
+      if (!c->dtype().is(py::dtype::of<std::int64_t>()) || c->ndim() != 1 || !c->writeable() ||
+          !(c->flags() & py::array::c_style))
+        throw std::invalid_argument("the saturation counters must be writeable int64 vectors");
+    if (a1.size() != max1.size() || a2.size() != max2.size() || sat1.size() != static_cast<py::ssize_t>(a1.size()) ||
+        sat2.size() != static_cast<py::ssize_t>(a2.size()))
+      throw std::invalid_argument("actuator addresses, limits and counters must have matching sizes");
+    for (int a : a1) if (a < 0 || a >= m_->nu) throw std::invalid_argument("actuator address out of range");
+    for (int a : a2) if (a < 0 || a >= m_->nu) throw std::invalid_argument("actuator address out of range");
+    a1_ = std::move(a1); a2_ = std::move(a2); max1_ = std::move(max1); max2_ = std::move(max2);
+    limits_ = limits;
+    sat1_ = py::reinterpret_borrow<py::array_t<std::int64_t, py::array::c_style>>(sat1);
+    sat2_ = py::reinterpret_borrow<py::array_t<std::int64_t, py::array::c_style>>(sat2);
+  }
+
+  // Cell.write for the common case: float64 arrays of the right size with a finite sum (Cell.write's
+  // check, `_check.vec`: the same sum in the same order). Returns false, having written nothing, for
+  // anything else (tau2 given without robot 2, other types, non-finite values): the Python path then
+  // takes the call and raises its errors.
+  bool write(py::handle tau1, py::handle tau2) {
+    const double* t1 = torque(tau1, a1_.size());
+    const double* t2 = tau2.is_none() ? nullptr : torque(tau2, a2_.size());
+    if ((!tau1.is_none() && !t1) || (!tau2.is_none() && (!t2 || a2_.empty()))) return false;
+    if (t1) put(t1, a1_, max1_, sat1_);
+    if (t2) put(t2, a2_, max2_, sat2_);
+    return true;
+  }
+
+  // Cell._sample's sensors (sim/sensors.py): encoder qpos addresses and resolutions of each arm (robot 2
+  // empty: none), quantize; the F/T: sensordata address of the force-torque pair, bias, noise std,
+  // range and resolution per channel (the counts path; the WAGO path stays in Python).
+  void set_sensors(std::vector<int> q1, std::vector<double> res1, std::vector<int> q2, std::vector<double> res2,
+                   bool quantize, int ft, std::vector<double> bias, std::vector<double> noise_std,
+                   std::vector<double> range, std::vector<double> res) {
+    if (q1.size() != res1.size() || q2.size() != res2.size() || bias.size() != 6 || noise_std.size() != 6 ||
+        range.size() != 6 || res.size() != 6)
+      throw std::invalid_argument("sensor addresses and parameters have the wrong sizes");
+    for (int a : q1) if (a < 0 || a >= m_->nq) throw std::invalid_argument("encoder address out of range");
+    for (int a : q2) if (a < 0 || a >= m_->nq) throw std::invalid_argument("encoder address out of range");
+    if (ft < 0 || ft + 6 > m_->nsensordata) throw std::invalid_argument("F/T sensordata address out of range");
+    enc_ = {std::move(q1), std::move(res1), {}};
+    enc2_ = {std::move(q2), std::move(res2), {}};
+    for (Enc* e : {&enc_, &enc2_}) {
+      e->inv.resize(e->res.size());
+      for (std::size_t j = 0; j < e->res.size(); ++j) e->inv[j] = 1.0 / e->res[j];
+    }
+    quantize_ = quantize;
+    ft_ = ft;
+    bias_ = std::move(bias); std_ = std::move(noise_std); range_ = std::move(range); res_ = std::move(res);
+    inv_res_.resize(6);
+    for (int j = 0; j < 6; ++j) inv_res_[j] = 1.0 / res_[j];
+    sensors_ = true;
+  }
+
+  // Encoders.read of both arms and FTSensor.measure of the transducer's wrench (no latency): the same
+  // operations in the same order. noise: the sample's 6 standard normal draws (FTSensor.noise_row), or
+  // None without noise. Returns (q1, q2 or None, wrench, raw counts, status), read-only arrays.
+  py::tuple sample(py::handle noise) {
+    if (!sensors_) throw std::runtime_error("set_sensors was not called");
+    const double* nz = nullptr;
+    py::array noise_arr;
+    if (!noise.is_none()) {
+      noise_arr = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(noise);
+      if (!noise_arr || noise_arr.size() != 6) throw std::invalid_argument("noise must hold 6 values");
+      nz = static_cast<const double*>(noise_arr.data());
+    }
+    py::object q1 = encoders(enc_), q2 = enc2_.adr.empty() ? py::none() : py::object(encoders(enc2_));
+    double w[6];
+    const double* sd = d_->sensordata + ft_;
+    for (int j = 0; j < 6; ++j) {
+      w[j] = -sd[j] + bias_[j];
+      if (nz) w[j] += nz[j] * std_[j];
+    }
+    int status = 0;
+    for (int j = 0; j < 6; ++j) {
+      if (std::fabs(w[j]) >= range_[j]) {
+        status |= 1 << j;
+        w[j] = std::min(std::max(w[j], -range_[j]), range_[j]);
+      }
+    }
+    py::array_t<double> out(6);
+    py::array_t<std::int64_t> raw(6);
+    double* o = out.mutable_data();
+    std::int64_t* r = raw.mutable_data();
+    for (int j = 0; j < 6; ++j) {
+      const double c = std::nearbyint(w[j] * inv_res_[j]);
+      r[j] = static_cast<std::int64_t>(c);
+      o[j] = c * res_[j];
+    }
+    read_only(out);
+    read_only(raw);
+    return py::make_tuple(q1, q2, out, raw, status);
+  }
+
   bool reuses() const { return integrate_ != nullptr; }
 
  private:
@@ -214,6 +343,58 @@ class Substeps {
   std::vector<double> Ku_, KTdF_, U_, G_, u_, g_, sf_;
   double sh_ = 1.0;
   StepFn integrate_ = nullptr;
+  struct Enc {
+    std::vector<int> adr;
+    std::vector<double> res, inv;
+  };
+  Enc enc_, enc2_;
+  bool quantize_ = true, sensors_ = false;
+  int ft_ = 0;
+  std::vector<double> bias_, std_, range_, res_, inv_res_;
+
+  static void read_only(py::array& a) {
+    py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  }
+
+  py::array_t<double> encoders(const Enc& e) const {  // Encoders.read: rint(q / res) * res
+    py::array_t<double> q(static_cast<py::ssize_t>(e.adr.size()));
+    double* p = q.mutable_data();
+    for (std::size_t j = 0; j < e.adr.size(); ++j) {
+      const double v = d_->qpos[e.adr[j]];
+      p[j] = quantize_ ? std::nearbyint(v * e.inv[j]) * e.res[j] : v;
+    }
+    read_only(q);
+    return q;
+  }
+  std::vector<int> a1_, a2_;
+  std::vector<double> max1_, max2_;
+  bool limits_ = true;
+  py::array_t<std::int64_t, py::array::c_style> sat1_, sat2_;
+
+  static const double* torque(py::handle h, std::size_t n) {
+    if (h.is_none() || !py::isinstance<py::array>(h)) return nullptr;
+    auto a = py::reinterpret_borrow<py::array>(h);
+    if (!a.dtype().is(py::dtype::of<double>()) || a.ndim() != 1 || a.shape(0) != static_cast<py::ssize_t>(n) ||
+        !(a.flags() & py::array::c_style))
+      return nullptr;
+    const double* p = static_cast<const double*>(a.data());
+    double sum = 0.0;  // NumPy's sum of < 8 values: in order
+    for (std::size_t j = 0; j < n; ++j) sum += p[j];
+    return std::isfinite(sum) ? p : nullptr;
+  }
+
+  void put(const double* tau, const std::vector<int>& act, const std::vector<double>& tmax,
+           py::array_t<std::int64_t, py::array::c_style>& sat) {
+    std::int64_t* count = sat.mutable_data();
+    for (std::size_t j = 0; j < act.size(); ++j) {
+      double v = tau[j];
+      if (limits_) {  // min(max(tau, -tau_max), tau_max), counting the clipped joints
+        if (v > tmax[j]) { v = tmax[j]; ++count[j]; }
+        else if (v < -tmax[j]) { v = -tmax[j]; ++count[j]; }
+      }
+      d_->ctrl[act[j]] = v;
+    }
+  }
 };
 
 }  // namespace
@@ -234,5 +415,12 @@ PYBIND11_MODULE(_plant, mod) {
       .def("run", &Substeps::run, py::arg("reuse"))
       .def("apply", &Substeps::apply)
       .def("spring", &Substeps::spring, py::arg("x"))
+      .def("set_actuators", &Substeps::set_actuators, py::arg("a1"), py::arg("max1"), py::arg("a2"), py::arg("max2"),
+           py::arg("limits"), py::arg("sat1"), py::arg("sat2"))
+      .def("write", &Substeps::write, py::arg("tau1"), py::arg("tau2"))
+      .def("set_sensors", &Substeps::set_sensors, py::arg("q1"), py::arg("res1"), py::arg("q2"), py::arg("res2"),
+           py::arg("quantize"), py::arg("ft"), py::arg("bias"), py::arg("noise_std"), py::arg("range"), py::arg("res"))
+      .def("sample", &Substeps::sample, py::arg("noise"))
+      .def("contact", &Substeps::contact, py::arg("ball"), py::arg("plate"), py::arg("f_W"), py::arg("p_W"))
       .def_property_readonly("reuses", &Substeps::reuses);
 }

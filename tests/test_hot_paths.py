@@ -79,7 +79,11 @@ def test_ft_measure_equals_reference_and_keeps_the_noise_stream(noise):
         assert not m.wrench.flags.writeable and not m.raw.flags.writeable
         held.append((m, out))
     assert all(np.array_equal(m.wrench, out) for m, out in held)  # earlier samples are not overwritten by later ones
-    assert s.rng.standard_normal() == rng_ref.standard_normal()  # the same number of draws was consumed
+    # the noise comes from blocks of NOISE_BLOCK samples: the generator has drawn whole blocks
+    blocks = -(-300 // FTSensor.NOISE_BLOCK) if noise else 0
+    if noise:
+        rng_ref.standard_normal((blocks * FTSensor.NOISE_BLOCK - 300, 6))
+    assert s.rng.standard_normal() == rng_ref.standard_normal()
 
 
 def _kalman_reference_step(kv, x, z):

@@ -506,3 +506,33 @@ def test_replaced_attributes_rebuild_the_kernel():
     close(ja.step(Measurement(0, q, np.zeros(6), np.zeros(6)), ref), jb.step(Measurement(0, q, np.zeros(6), np.zeros(6)), ref))
     close(ja.state.i_q, jb.state.i_q, 1e-15)
     assert ja.state.k == jb.state.k == 1.0
+
+
+@pytest.mark.parametrize("model", ["ca", "cv"])
+def test_compiled_kalman_step_equals_the_numpy_lines(model):
+    from compliant.sensors.filters import KalmanVelocity
+
+    res = rx160().limits.encoder_res
+    fast = KalmanVelocity.for_bandwidth(0.004, res, 40.0, 6, model, compiled=True)
+    slow = KalmanVelocity.for_bandwidth(0.004, res, 40.0, 6, model, compiled=False)
+    assert fast._kstep is not None and slow._kstep is None
+    rng = np.random.default_rng(8)
+    z0 = rng.normal(size=6)
+    fast.reset(z0)
+    slow.reset(z0)
+    wide = np.zeros((6, 2))
+    for k in range(300):
+        z = z0 + 0.3 * np.sin(0.02 * k + np.arange(6)) + rng.normal(size=6) * res
+        periods = 1 if k % 17 else 1 + k % 4  # some missed samples
+        if k % 5 == 0:
+            wide[:, 0] = z
+            zk = wide[:, 0]  # a strided view
+        else:
+            zk = z
+        assert np.array_equal(fast.step(zk, periods), slow.step(z, periods))
+        assert np.array_equal(fast.x, slow.x)
+    # what the compiled step does not take goes the NumPy way, with the same result
+    for z in (list(z0), z0.astype(np.float32), np.round(z0 * 1000).astype(np.int64)):
+        assert np.array_equal(fast.step(z), slow.step(z))
+    with pytest.raises(Exception):
+        fast.step(np.zeros(5))  # the NumPy way's own error for a wrong shape

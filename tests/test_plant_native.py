@@ -106,3 +106,59 @@ def test_a_data_layout_that_does_not_match_is_refused():
                         spring_q=f.spring.q, spring_v=f.spring.v, spring_f=f.spring.table.forces,
                         spring_h=f.spring.table.h, substeps=4)
     assert _plant.MUJOCO_HEADER_VERSION == __import__("mujoco").mj_version()
+
+
+@needs_plant
+def test_compiled_contact_truth_equals_the_python_loop():
+    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004), backend="compiled"), seed=5)
+    cell.hold_robot2()
+    push = cell.robot1.jacob0(cell.read().q1, "tip")[:3].T @ np.array([0.0, 60.0, 0.0])
+    touched = 0
+    for k in range(250):
+        cell.write(cell.static_torque(1, cell.read().q1) + push * min(1.0, k / 100))
+        cell.step()
+        fast = cell.contact()
+        plant, cell._substeps = cell._substeps, None  # the Python loop of Cell.contact
+        slow = cell.contact()
+        cell._substeps = plant
+        assert fast[2] == slow[2]
+        # NumPy's 3x3 product goes through BLAS (its own order of the three products): round-off apart
+        np.testing.assert_allclose(fast[0], slow[0], rtol=1e-13, atol=1e-12)
+        assert (fast[1] is None) == (slow[1] is None) and (fast[1] is None or np.array_equal(fast[1], slow[1]))
+        touched += fast[2]
+    assert touched > 50 and np.linalg.norm(fast[0]) > 10.0
+
+
+@needs_plant
+def test_compiled_write_clips_and_counts_as_the_python_path():
+    from compliant.errors import ShapeError
+
+    fast, slow = Cell(CellConfig(backend="compiled")), Cell(CellConfig(backend="python"))
+    rng = np.random.default_rng(2)
+    lim = np.array(fast.robot1.limits.tau_max)
+    for k in range(200):
+        tau1 = rng.uniform(-1.5, 1.5, 6) * lim
+        tau2 = None if k % 3 else rng.uniform(-1.5, 1.5, 6) * lim
+        if k % 7 == 0:
+            tau1[k % 6] = lim[k % 6] * (1 if k % 2 else -1)  # exactly at the limit: not clipped
+        fast.write(tau1, tau2)
+        slow.write(tau1, tau2)
+        assert np.array_equal(fast.data.ctrl, slow.data.ctrl)
+        assert fast._tau2_written == slow._tau2_written
+        fast._tau2_written = slow._tau2_written = False
+    for key in ("tau1_saturated", "tau2_saturated"):
+        assert np.array_equal(fast.counters[key], slow.counters[key]) and fast.counters[key].sum() > 20
+    fast.write(list(range(6)))  # not an array: the Python path, same result
+    slow.write(list(range(6)))
+    assert np.array_equal(fast.data.ctrl, slow.data.ctrl)
+    for bad, err in ((np.r_[1.0, np.nan, 0, 0, 0, 0], "tau1 must be finite"), (np.zeros(5), r"shape \(6,\)")):
+        ctrl = fast.data.ctrl.copy()
+        with pytest.raises(ShapeError, match=err):
+            fast.write(bad)
+        assert np.array_equal(fast.data.ctrl, ctrl)  # nothing written
+    solo = Cell(CellConfig(backend="compiled", robot2=False, plate="fixed"))
+    with pytest.raises(ConfigError, match="no robot 2"):
+        solo.write(np.zeros(6), np.zeros(6))
+    fast.reset()  # new counters: the compiled write counts into them
+    fast.write(lim * 2)
+    assert fast.counters["tau1_saturated"].tolist() == [1] * 6

@@ -63,6 +63,11 @@ from scipy.linalg import solve_discrete_are
 
 from ..errors import ConfigError, ShapeError
 
+try:  # the compiled Kalman step (native/control.cpp: kalman_step), the same arithmetic as the NumPy lines
+    from .._native import kalman_step as _kalman_step
+except ImportError:  # not built (no compiler): the NumPy lines
+    _kalman_step = None
+
 DEFAULT_BANDWIDTH_HZ = 40.0
 DEFAULT_WRENCH_CUTOFF_HZ = 30.0
 #: 1-count noise of the ATI Delta SI-660-60 (resolution, Table B.1) [N, N m] [est: one count RMS]
@@ -118,7 +123,11 @@ class KalmanVelocity:
     """Joint velocities from quantised encoder angles; see the module docstring for the model and tuning."""
 
     def __init__(self, period_s: float, resolution, n: int | None = None, model: str = "ca",
-                 accel_std=None, jerk_std=None, noise_std=0.0):
+                 accel_std=None, jerk_std=None, noise_std=0.0, compiled: bool | None = None):
+        """compiled: step in C++ (None: when the extension is built; True: required; False: NumPy)."""
+        if compiled and _kalman_step is None:
+            raise ConfigError("KalmanVelocity(compiled=True) but compliant._native is not built")
+        self._kstep = None if compiled is False else _kalman_step
         self.T = T = _period(period_s)
         res = np.atleast_1d(np.array(resolution, dtype=float))
         n = res.size if n is None else int(n)
@@ -160,7 +169,8 @@ class KalmanVelocity:
 
     @classmethod
     def for_bandwidth(cls, period_s: float, resolution, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
-                      n: int | None = None, model: str = "ca", noise_std=0.0) -> "KalmanVelocity":
+                      n: int | None = None, model: str = "ca", noise_std=0.0,
+                      compiled: bool | None = None) -> "KalmanVelocity":
         """The filter whose velocity estimate has its -3 dB point at `bandwidth_hz` on every joint.
 
         The steady-state gain depends only on the tracking index
@@ -180,7 +190,7 @@ class KalmanVelocity:
         sig = np.sqrt(res ** 2 / 12.0 + noise ** 2)
         power = 2 if model == "cv" else 3
         index = _tracking_index(model, T, float(bandwidth_hz))
-        return cls(T, res, n, model, noise_std=noise, **{key: index * sig / T ** power})
+        return cls(T, res, n, model, noise_std=noise, compiled=compiled, **{key: index * sig / T ** power})
 
     @classmethod
     def for_robot(cls, robot, period_s: float = 0.004, bandwidth_hz: float = DEFAULT_BANDWIDTH_HZ,
@@ -209,6 +219,12 @@ class KalmanVelocity:
         if not self._started:
             self.reset(z)
             return self.qd
+        if self._kstep is not None and type(z) is np.ndarray:
+            try:
+                self._kstep(self.x, self.K, z, self.T, self._half_T2, periods, self._ca)
+                return self.qd
+            except (TypeError, ValueError):  # checked before anything is written: another dtype or shape
+                pass  # goes the NumPy way (which converts it, or raises its own error)
         for _ in range(periods - 1):
             self._predict()
         self._predict()

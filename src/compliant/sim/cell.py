@@ -38,7 +38,7 @@ from .geometry import home_q1, home_q2
 from .hold import JointHold
 from .inertia import Body
 from .scene import PLATE_JOINTS, build_scene
-from .sensors import Encoders, FTSensor
+from .sensors import FT_RANGE, FT_RESOLUTION, Encoders, FTSample, FTSensor
 from .substeps import compiled_substeps
 
 
@@ -132,6 +132,14 @@ class Cell:
         self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
         self._views()
         self._substeps = compiled_substeps(self, config.backend)  # None: the Python loop of `step`
+        # the compiled encoders and transducer (the counts path; the WAGO path is Python's)
+        self._fast_sample = self._substeps is not None and not config.ft.wago
+        if self._fast_sample:
+            e1, e2 = self.enc1, self.enc2
+            self._substeps.set_sensors(
+                [int(i) for i in self._q1], e1.resolution.tolist(), [int(i) for i in self._q2] if e2 else [],
+                e2.resolution.tolist() if e2 else [], e1.quantize, self._s_force, self.ft.bias.tolist(),
+                self.ft.noise_std.tolist(), FT_RANGE.tolist(), FT_RESOLUTION.tolist())
         self._hold: JointHold | None = None
         self._holds: dict = {}
         self._tau2_written = False
@@ -242,6 +250,12 @@ class Cell:
             "tau2_saturated": np.zeros(6, dtype=np.int64),
         }
         self._warn0 = self._warning_counts()
+        if self._substeps is not None:  # the compiled write clips into these counters
+            r2 = self.robot2 is not None
+            self._substeps.set_actuators(
+                [int(a) for a in self._a1], self._tau_max1_l, [int(a) for a in self._a2] if r2 else [],
+                self._tau_max2_l if r2 else [], bool(self.config.torque_limits), self.counters["tau1_saturated"],
+                self.counters["tau2_saturated"] if r2 else np.zeros(0, dtype=np.int64))
         if self._hold is not None:
             self._hold.reset(self.home_q2 if q2 is None else q2)
         self._reading = self._sample()
@@ -261,6 +275,10 @@ class Cell:
 
         None leaves that robot's torques as they are (robot 2: its hold, if on).
         """
+        if self._substeps is not None and self._substeps.write(tau1, tau2):  # the lines below, in C, for
+            if tau2 is not None:  # finite float64 arrays (anything else: here, with its errors)
+                self._tau2_written = True
+            return
         if tau1 is not None:
             tau1 = vec(tau1, 6, "tau1")
             self._ctrl[self._s_a1] = self._clip(tau1, self._tau_max1, self._tau_max1_l, "tau1_saturated")
@@ -387,6 +405,11 @@ class Cell:
         self._integrate(m, d)
 
     def _sample(self) -> Reading:
+        if self._fast_sample:  # the lines below in C (native/plant.cpp), the latency line here
+            ft = self.ft
+            q1, q2, w, raw, status = self._substeps.sample(ft.noise_row() if ft._noisy else None)
+            s = ft.delay(FTSample(w, raw, status))
+            return Reading(self.data.time, q1, q2, s.wrench, s.raw, s.status, self._seq)
         qpos = self._qpos
         q1 = self.enc1.read(qpos[self._s_q1])  # read() returns a new array (never the view)
         q2 = self.enc2.read(qpos[self._s_q2]) if self.enc2 is not None else None
@@ -414,6 +437,10 @@ class Cell:
         n = d.ncon
         if n == 0:
             return f_W, p_W, touching
+        if self._substeps is not None and self._g_plate is not None:  # the loop below in C (native/plant.cpp)
+            p_W = np.empty(3)
+            touching = self._substeps.contact(*self._ball_plate, f_W, p_W)
+            return f_W, (p_W if touching else None), touching
         f6 = self._f6
         gb, gp = self._ball_plate
         geom = d.contact.geom  # (ncon, 2) for every contact at once: one struct access instead of one per contact

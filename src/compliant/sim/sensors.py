@@ -104,11 +104,17 @@ class FTSample:
 
 
 class FTSensor:
-    """The SI-660-60 model: `sample(F_S_S_true)` once per sample period -> the delayed `FTSample`."""
+    """The SI-660-60 model: `sample(F_S_S_true)` once per sample period -> the delayed `FTSample`.
+
+    Noise: one standard normal draw of 6 per sample, taken from blocks of
+    `NOISE_BLOCK` samples drawn at once (NumPy fills an array from the same
+    stream in the same order, so sample k gets exactly the values per-sample
+    draws would give it; the generator itself runs up to a block ahead).
+    """
+
+    NOISE_BLOCK = 256
 
     def __init__(self, config: FTSensorConfig, rng: np.random.Generator):
-        if not isinstance(rng, np.random.Generator):
-            raise ConfigError(f"FTSensor needs a numpy Generator, got {type(rng).__name__}")
         self.config = config
         self.rng = rng
         self.bias = np.array(config.bias)
@@ -122,6 +128,28 @@ class FTSensor:
         self._n = config.latency_samples + 1
         self._k = 0
 
+    @property
+    def rng(self) -> np.random.Generator:
+        return self._rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        """A new generator: the noise of the next sample is its first draw (the old block is dropped)."""
+        if not isinstance(rng, np.random.Generator):
+            raise ConfigError(f"FTSensor needs a numpy Generator, got {type(rng).__name__}")
+        self._rng = rng
+        self._block = np.empty((0, 6))
+        self._bi = 0
+
+    def noise_row(self) -> np.ndarray:
+        """The next sample's 6 standard normal draws (a row of the current block)."""
+        if self._bi == len(self._block):
+            self._block = self._rng.standard_normal((self.NOISE_BLOCK, 6))
+            self._bi = 0
+        row = self._block[self._bi]
+        self._bi += 1
+        return row
+
     def measure(self, wrench) -> FTSample:
         """Bias, noise, saturation and quantization of one true wrench (no latency)."""
         w = np.asarray(wrench, dtype=float)
@@ -130,8 +158,7 @@ class FTSensor:
         w = np.add(w, self.bias, out=self._w)  # working buffer; the returned arrays are new each call
         if self._noisy:
             n = self._n6
-            self.rng.standard_normal(out=n)  # the one draw of 6 per sample (its order fixes the noise of a seed)
-            n *= self.noise_std
+            np.multiply(self.noise_row(), self.noise_std, out=n)  # the one draw of 6 per sample
             w += n
         a, b, c, d, e, f = w.tolist()
         ra, rb, rc, rd, re, rf = self._range
@@ -154,7 +181,10 @@ class FTSensor:
 
     def sample(self, wrench) -> FTSample:
         """Measure now; return the measurement latency_samples samples old (the oldest one until then)."""
-        s = self.measure(wrench)
+        return self.delay(self.measure(wrench))
+
+    def delay(self, s: FTSample) -> FTSample:
+        """The latency line: store measurement `s`, return the one latency_samples samples old."""
         if len(self._buf) < self._n:
             self._buf.append(s)
             return self._buf[0]

@@ -156,7 +156,9 @@ def robot2_control(cfg: dict, robot2, payload) -> JointComputedTorque:
 def velocity_estimator(cfg: dict, robot):
     T = cfg["control.period_s"]
     if cfg["estimation.velocity"] == "kalman":
-        return KalmanVelocity.for_bandwidth(T, robot.limits.encoder_res, cfg["estimation.velocity_bandwidth_hz"], robot.n)
+        b = cfg["control.backend"]
+        return KalmanVelocity.for_bandwidth(T, robot.limits.encoder_res, cfg["estimation.velocity_bandwidth_hz"], robot.n,
+                                            compiled=None if b == "auto" else b == "compiled")
     return DifferenceVelocity(T, robot.n)
 
 
