@@ -42,7 +42,8 @@ def synthetic_log(A=1e-3, B=2.0, P=0.8, t3=2.0, circle_s=4.0, vy=2e-3, deul=(0.0
     p[:, 1] = 0.7 + vy * tau
     return {"t": t, "phase": phase, "e_pos": np.where(c, A * np.sin(2 * np.pi * tau / P), 0.0),
             "e_f": np.where(c, B * np.cos(2 * np.pi * tau / P), 0.0), "p": p, "euler_ref": euler_ref,
-            "euler": euler, "f_true": f_true, "f_e": f_true + 0.1, "f_ref": np.tile([0, 30.0, 0, 0, 0, 0], (n, 1))}
+            "euler": euler, "f_true": f_true, "f_e": f_true + 0.1, "f_ref": np.tile([0, 30.0, 0, 0, 0, 0], (n, 1)),
+            "p_ref": p.copy()}
 
 
 def test_sinusoidal_errors_match_closed_form():
@@ -218,3 +219,24 @@ def test_logged_run_end_to_end(tmp_path):
     log = read_log(tmp_path / "run")
     assert compute_metrics(log, 0.8) == compute_metrics(src, 0.8)
     assert compute_metrics(log, 0.8)["contact_lost_s"] == pytest.approx(10 * DT)
+
+
+def test_approach_speed_metrics_catch_stick_slip():
+    log = synthetic_log(t3=3.0)
+    a = np.flatnonzero(log["phase"] == 1)
+    ref = 0.01 * (log["t"] - 1.0).clip(0.0)  # 10 mm/s from t = 1 s
+    log["p_ref"] = np.zeros((log["t"].size, 3))
+    log["p_ref"][:, 1] = 0.7 + ref
+    smooth = compute_metrics(log, settle_s=0.0)["approach"]
+    assert smooth is not None and smooth["duration_s"] == pytest.approx(a.size * DT)
+    assert smooth["reference_speed_mm_s"] == pytest.approx(10.0)
+    # a tip that sticks for 0.5 s and then jumps 5 mm in one cycle
+    y = 0.7 + np.floor((log["t"] - 1.0).clip(0.0) / 0.5) * 0.005
+    log["p"][a, 1] = y[a]
+    m = compute_metrics(log, settle_s=0.0)["approach"]
+    assert m["speed_mm_s"]["max"] == pytest.approx(5.0 / DT)  # 1250 mm/s in the jump cycle
+    assert m["speed_mm_s"]["mean"] == pytest.approx(10.0, rel=0.25)  # the average still about right
+    del log["p_ref"]
+    assert compute_metrics(log, settle_s=0.0)["approach"]["reference_speed_mm_s"] is None
+    log["phase"][log["phase"] == 1] = 0
+    assert compute_metrics(log, settle_s=0.0)["approach"] is None

@@ -20,6 +20,13 @@ first phase-3 sample. The thesis's statistics are of the absolute error:
   sample (the last sample of the log for the median interval).
 - `sim_time_s`: simulated time covered by the whole log, `t[-1] - t[0]` plus
   one control period (N rows at 4 ms -> N * 0.004 s).
+- `approach` (phase 1, not part of the thesis's metrics; None without an
+  approach in the log): `duration_s`; `speed_mm_s` (`max`, `mean`, `p95`) of
+  the tip along the approach axis (W y), backward differences of the logged
+  `p`; `reference_speed_mm_s`, the top speed of `p_ref` (the thesis asks for
+  a constant approach velocity); `speed_at_contact_mm_s`, the tip's speed in
+  the last approach cycle (None without `p_ref` in the log). A
+  `speed_mm_s.max` well above the reference means the arm moved in stick-slip.
 
 If the window is empty (the run stopped before phase 3 or before settling),
 the statistics are None and `samples` is 0: the runner still gets a
@@ -37,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from .log import PHASE_CIRCLE
+from .log import PHASE_APPROACH, PHASE_CIRCLE
 
 __all__ = ["compute_metrics", "abs_stats", "circle_radius_error", "wrap_angle",
            "save_metrics", "load_metrics", "EULER_NAMES", "DEFAULT_CONTACT_THRESHOLD_N"]
@@ -150,7 +157,27 @@ def compute_metrics(log, settle_s: float, contact_threshold_n: float = DEFAULT_C
     if n:
         f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
         out["contact_lost_s"] = float(_durations(t)[w][f < contact_threshold_n].sum())
+    out["approach"] = approach_metrics(log)
     return out
+
+
+def approach_metrics(log) -> dict | None:
+    """Phase 1 of `log`: its duration and the tip's speed along W y against the reference's (module doc)."""
+    phase = _need(log, "phase")
+    idx = np.flatnonzero(phase == PHASE_APPROACH)
+    if idx.size < 2 or idx[0] == 0:
+        return None
+    t = _need(log, "t").astype(float)
+    rows = np.r_[idx[0] - 1, idx]  # the cycle before the approach: the first speed is a backward difference
+    dt = np.diff(t[rows])
+    v = np.diff(_need(log, "p", 3)[rows, 1]) / dt * 1e3
+    v_ref = np.diff(_need(log, "p_ref", 3)[rows, 1]) / dt * 1e3 if "p_ref" in log else None
+    return {
+        "duration_s": float(t[idx[-1]] - t[idx[0]] + dt[-1]),
+        "speed_mm_s": {"max": float(v.max()), "mean": float(v.mean()), "p95": float(np.percentile(v, 95))},
+        "reference_speed_mm_s": None if v_ref is None else float(v_ref.max()),
+        "speed_at_contact_mm_s": float(v[-1]),
+    }
 
 
 def _jsonable(x):
