@@ -108,18 +108,23 @@ double np_interp(double x, const std::vector<double>& xp, const std::vector<doub
 
 class Substeps {
  public:
-  // model, data: MjModel._address, MjData._address; lib: path of the libmujoco the bindings use;
+  // model, data: the mujoco.MjModel and MjData (their _address is the C struct; both are kept referenced);
+  // lib: path of the libmujoco the bindings use;
   // qpos, qvel, qfrc: the Python views of d.qpos, d.qvel, d.qfrc_applied (checked against the struct);
   // Ku (m, nv), KTdF (nv, m), U, G: the friction correction of sim/forces.py (m = 0: no friction);
   // spring_q, spring_v: the slide joint's qpos / dof address; spring_f, spring_h: SpringTable.forces, .h;
   // substeps: physics steps per control period.
-  Substeps(std::uintptr_t model, std::uintptr_t data, const std::string& lib, py::array qpos, py::array qvel,
+  Substeps(py::object model, py::object data, const std::string& lib, py::array qpos, py::array qvel,
            py::array qfrc, py::array_t<double, py::array::c_style | py::array::forcecast> Ku,
            py::array_t<double, py::array::c_style | py::array::forcecast> KTdF,
            py::array_t<double, py::array::c_style | py::array::forcecast> U,
            py::array_t<double, py::array::c_style | py::array::forcecast> G, int spring_q, int spring_v,
            py::array_t<double, py::array::c_style | py::array::forcecast> spring_f, double spring_h, int substeps)
-      : api_(load_api(lib)), m_(reinterpret_cast<mjModel*>(model)), d_(reinterpret_cast<mjData*>(data)) {
+      : api_(load_api(lib)),
+        model_(model),  // held: the mjModel / mjData stay alive as long as this object does
+        data_(data),
+        m_(reinterpret_cast<mjModel*>(model.attr("_address").cast<std::uintptr_t>())),
+        d_(reinterpret_cast<mjData*>(data.attr("_address").cast<std::uintptr_t>())) {
     if (api_.version() != mjVERSION_HEADER)
       throw std::runtime_error("MuJoCo " + std::to_string(api_.version()) + " is loaded, this was built against " +
                                std::to_string(mjVERSION_HEADER));
@@ -337,6 +342,7 @@ class Substeps {
 
  private:
   Api api_;
+  py::object model_, data_;
   mjModel* m_;
   mjData* d_;
   int nv_ = 0, nf_ = 0, sq_ = 0, sv_ = 0, n_ = 1;
@@ -403,7 +409,7 @@ PYBIND11_MODULE(_plant, mod) {
   mod.doc() = "The physics substeps of one control period through MuJoCo's C API (native/plant.cpp).";
   mod.attr("MUJOCO_HEADER_VERSION") = mjVERSION_HEADER;
   py::class_<Substeps>(mod, "Substeps")
-      .def(py::init<std::uintptr_t, std::uintptr_t, const std::string&, py::array, py::array, py::array,
+      .def(py::init<py::object, py::object, const std::string&, py::array, py::array, py::array,
                     py::array_t<double, py::array::c_style | py::array::forcecast>,
                     py::array_t<double, py::array::c_style | py::array::forcecast>,
                     py::array_t<double, py::array::c_style | py::array::forcecast>,

@@ -101,7 +101,7 @@ def test_a_data_layout_that_does_not_match_is_refused():
     cell = Cell(CellConfig(backend="python"))
     f, d = cell._forces, cell.data
     with pytest.raises(RuntimeError, match="layout"):
-        _plant.Substeps(model=cell.model._address, data=d._address, lib=sub.mujoco_library(), qpos=d.qpos.copy(),
+        _plant.Substeps(model=cell.model, data=d, lib=sub.mujoco_library(), qpos=d.qpos.copy(),
                         qvel=d.qvel, qfrc=d.qfrc_applied, Ku=f._Ku, KTdF=f._KTdF, U=f._U, G=f._G,
                         spring_q=f.spring.q, spring_v=f.spring.v, spring_f=f.spring.table.forces,
                         spring_h=f.spring.table.h, substeps=4)
@@ -162,3 +162,14 @@ def test_compiled_write_clips_and_counts_as_the_python_path():
     fast.reset()  # new counters: the compiled write counts into them
     fast.write(lim * 2)
     assert fast.counters["tau1_saturated"].tolist() == [1] * 6
+
+
+@needs_plant
+def test_the_compiled_substeps_keep_mujocos_structs_alive():
+    import gc
+
+    cell = Cell(CellConfig(backend="compiled"))
+    plant = cell._substeps
+    del cell
+    gc.collect()
+    assert plant.run(False) == 0  # the MjModel / MjData it steps are still there (held by the object)

@@ -73,7 +73,7 @@ def compiled_substeps(cell, backend: str):
         fric = f._fric_tab  # the tabulated correction (the one the compiled loop has)
         try:
             plant = _plant.Substeps(
-                model=cell.model._address, data=d._address, lib=mujoco_library(), qpos=d.qpos, qvel=d.qvel,
+                model=cell.model, data=d, lib=mujoco_library(), qpos=d.qpos, qvel=d.qvel,
                 qfrc=d.qfrc_applied, Ku=f._Ku if fric else _EMPTY, KTdF=f._KTdF if fric else _EMPTY,
                 U=f._U if fric else _EMPTY1, G=f._G if fric else _EMPTY1, spring_q=f.spring.q, spring_v=f.spring.v,
                 spring_f=f.spring.table.forces, spring_h=f.spring.table.h, substeps=cell.n_substeps,
