@@ -20,6 +20,7 @@ import re
 import select
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
 
 import numpy as np
@@ -41,14 +42,16 @@ def serve_cell(*extra, sets=SHORT, duration_s=120):
            "--duration-s", str(duration_s), *[a for s in sets for a in ("--set", s)], *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        line = ""
-        for _ in range(60):  # up to 30 s for the imports and the cell on a loaded machine
+        seen, m = [], None
+        deadline = time.monotonic() + 60.0  # the imports and the cell on a loaded machine
+        while m is None and time.monotonic() < deadline:
             if select.select([proc.stdout], [], [], 0.5)[0]:
                 line = proc.stdout.readline()
-                if "udp://" in line or not line:
-                    break
-        m = re.search(r"(udp://\S+) ft (\S+)", line)
-        assert m, f"serve-cell did not start: {line!r} (exit {proc.poll()})"
+                if not line:
+                    break  # the server exited
+                seen.append(line)
+                m = re.search(r"(udp://\S+) ft (\S+)", line)
+        assert m, f"serve-cell did not start (exit {proc.poll()}); it printed: {''.join(seen[-40:])!r}"
         yield m.group(1), m.group(2), proc
     finally:
         proc.kill()
@@ -66,11 +69,30 @@ def trips(metrics):
     return [e for e in metrics["safety_events"] if e["trip"]]
 
 
+HELD_MAX = 0.5  # share of plant periods on a stale torque beyond which the run was not real time
+
+
+def require_real_time(net):
+    """Skip (with the figures) when the machine could not keep the controller in real time.
+
+    The comparison with the in-process run assumes the controller keeps pace: 2-10 % of the plant
+    periods held on a stale torque in normal runs here. A machine busy with something else has
+    held 83 % (2563 of 3087 periods, 10:07 on 2026-12-17, a second test session beside it); the
+    control is then genuinely different and the comparison says nothing about the link.
+    """
+    server = net["link"]["server"]
+    held = server["held"] / max(server["cycles"], 1)
+    if held > HELD_MAX:
+        pytest.skip(f"not real time on this machine: {server['held']} of {server['cycles']} plant periods "
+                    f"held a stale torque (> {HELD_MAX:.0%}); loop {json.dumps(net['loop'])}")
+
+
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
     plant, ft, _ = netft_cell
     cfg = load_config("task1-parallel", None, SHORT, 0)
     ref = run_experiment(cfg, tmp_path / "inproc", progress=False).metrics
     net = run_experiment(cfg, tmp_path / "net", progress=False, plant=plant, ft=ft).metrics
+    require_real_time(net)
     assert ref["completed"] and net["completed"], trips(net)
     dpos = net["position_error_mm"]["mean"] - ref["position_error_mm"]["mean"]
     dforce = net["force_error_n"]["mean"] - ref["force_error_n"]["mean"]
@@ -176,7 +198,16 @@ def test_full_networked_task1_with_identification(tmp_path):
     ref = run_experiment(cfg, tmp_path / "inproc", progress=False).metrics
     with serve_cell(sets=sets, duration_s=200) as (plant, ft, _):
         net = run_experiment(cfg, tmp_path / "net", progress=False, plant=plant, ft=ft).metrics
+    require_real_time(net)
     assert ref["completed"] and net["completed"], trips(net)
-    assert abs(net["position_error_mm"]["mean"] - ref["position_error_mm"]["mean"]) < POS_TOL_MM
-    assert abs(net["force_error_n"]["mean"] - ref["force_error_n"]["mean"]) < FORCE_TOL_N
+    dpos = net["position_error_mm"]["mean"] - ref["position_error_mm"]["mean"]
+    dforce = net["force_error_n"]["mean"] - ref["force_error_n"]["mean"]
+    # the velocity estimate follows the plant's clock: a state several periods on after a stall is not
+    # read as speed (counting readings gave the wrist 2-4.6x its planned 2.95 rad/s; with the clock
+    # <= 1.46x in 5 loaded runs, the rest being real deviation while the drives held)
+    peak = {k: float(np.abs(read_log(tmp_path / k / LOG_DIRNAME)["qd_hat"]).max()) for k in ("net", "inproc")}
+    print(f"full networked - in-process: position mean {dpos:+.3f} mm, force mean {dforce:+.3f} N; peak |qd_hat| "
+          f"{peak['net']:.2f} vs {peak['inproc']:.2f} rad/s; server {json.dumps(net['link']['server'])}")
+    assert peak["net"] < 1.75 * peak["inproc"]
+    assert abs(dpos) < POS_TOL_MM and abs(dforce) < FORCE_TOL_N
     assert math.isfinite(net["loop"]["lateness_s"]["median"])
