@@ -108,6 +108,10 @@ def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
     assert client["dropped_size"] == client["dropped_header"] == client["dropped_sender"] == 0
     assert server["dropped_size"] == server["dropped_header"] == server["dropped_invalid"] == 0
     assert server["cycles"] >= len(log["t"]) and client["torques_sent"] == len(log["t"])
+    # the tick sits just after the server's undelayed state arrivals and waits for a late state, so the
+    # TORQUEs meet their plant period: ~2 % held in 10 runs here (a tick at half the period: 3-94 %)
+    assert server["held"] < 0.2 * server["cycles"] and client["old_states"] < 0.05 * len(log["t"]), (server, client)
+    assert 0.0 <= client["align_spread_s"] < 0.004
     assert net["link"]["ft"]["received"] > len(log["t"])  # the Net F/T streams faster than the control rate
     assert net["ground_truth"] == "sim-only channel"
     in_circle = log["phase"] == 3

@@ -55,21 +55,28 @@ class UDPCell:
     ft          : the F/T sensor (`WrenchSensor`), e.g. from `make_ft_sensor`
     fingerprint : `cell_server.cell_fingerprint(cfg)`; a server built from
                   another configuration or seed is refused (ConfigError)
-    phase_s     : cycle phase after the state arrivals (default period / 2)
+    phase_s     : tick phase after the server's undelayed state arrivals
+                  (default period / 10: see `read`)
+    fresh_wait_s: at a tick with no state newer than the last cycle's, wait
+                  this long for one (default period / 2) before using the old
     """
 
     answers_seq = True  # write() takes the seq of the state it answers
 
     def __init__(self, cell_config, host: str, port: int, *, ft, fingerprint: int, phase_s: float | None = None,
-                 connect_timeout_s: float = 3.0, robot1=None, robot2=None):
+                 fresh_wait_s: float | None = None, connect_timeout_s: float = 3.0, robot1=None, robot2=None):
         from ..robots import rx160, rx160l  # noqa: PLC0415
         from ..sim.geometry import home_q1, home_q2  # noqa: PLC0415
 
         self.config = cell_config
         self.period_s = float(cell_config.control_period_s)
-        self.phase_s = 0.5 * self.period_s if phase_s is None else float(phase_s)
+        self.phase_s = 0.1 * self.period_s if phase_s is None else float(phase_s)
         if not 0.0 <= self.phase_s < self.period_s:
             raise ConfigError(f"phase_s must lie in [0, period_s = {self.period_s}) s, got {phase_s!r}")
+        self.fresh_wait_s = 0.5 * self.period_s if fresh_wait_s is None else float(fresh_wait_s)
+        if not 0.0 <= self.fresh_wait_s < self.period_s:
+            raise ConfigError(f"fresh_wait_s must lie in [0, period_s = {self.period_s}) s, got {fresh_wait_s!r}")
+        self.align_spread_s = None  # spread of the state arrivals `align` saw [s]
         self.fingerprint, self.connect_timeout_s = int(fingerprint), float(connect_timeout_s)
         self._r2 = robot2 or rx160l()
         g = cell_config.geometry
@@ -87,7 +94,7 @@ class UDPCell:
         self.welcome: rl.Welcome | None = None
         self.server_stats: rl.Stats | None = None
         self.counts = {"torques_sent": 0, "states_held": 0, "ft_no_data": 0, "ft_unusable": 0, "truth_missing": 0,
-                       "lockstep_waits": 0}
+                       "lockstep_waits": 0, "fresh_waits": 0, "old_states": 0}
         self._state: rl.State | None = None
         self._truth: dict[int, rl.Truth] = {}
         self._reading: PlantReading | None = None
@@ -196,7 +203,18 @@ class UDPCell:
         return self._reading
 
     def read(self) -> PlantReading:
-        """The newest joint state and F/T sample; the first read of a cycle waits for its tick."""
+        """The newest joint state and F/T sample; the first read of a cycle waits for its tick.
+
+        The tick comes `phase_s` after the server's undelayed state arrivals
+        (`align`); the server sends a state after its plant period, so most
+        arrive somewhat later. A tick that finds no state newer than the last
+        cycle's waits up to `fresh_wait_s` for it (`fresh_waits`), and uses
+        the old one after that (`old_states`): a TORQUE answers the state its
+        cycle read, and one answering an old state is dropped by the server.
+        Ticking this early and waiting for the state leaves the cycle most of
+        the period to answer (a tick at half the period held 8-94 % of the
+        plant periods on a stale torque in 7 runs here: see `align`).
+        """
         if self._reading is None:
             raise DeviceError("UDPCell.read before reset(): connect first")
         if self._need_tick:
@@ -204,6 +222,14 @@ class UDPCell:
             if self.pacer is not None:
                 self.pacer.wait_tick()
                 self._absorb()
+                seq = self._reading.seq
+                if self._state.seq == seq:
+                    self.counts["fresh_waits"] += 1
+                    end = time.perf_counter() + self.fresh_wait_s
+                    while self._state.seq == seq and select.select([self.sock], [], [], max(0.0, end - time.perf_counter()))[0]:
+                        self._absorb()
+                    if self._state.seq == seq:
+                        self.counts["old_states"] += 1
             else:  # lockstep without a real-time loop: the server's next state paces the run
                 seq = self._state.seq
                 self.counts["lockstep_waits"] += 1
@@ -279,7 +305,8 @@ class UDPCell:
     def stats(self) -> dict:
         """Counters for metrics.json: this side of the link, the server's session, the F/T driver."""
         ft_stats = getattr(self.ft, "stats", None)
-        return {"client": {**self.link.as_dict(), **self.counts, "states": self.states.as_dict()},
+        return {"client": {**self.link.as_dict(), **self.counts, "states": self.states.as_dict(),
+                           "align_spread_s": self.align_spread_s},
                 "server": self.server_stats.as_dict() if self.server_stats is not None else None,
                 "ft": ft_stats() if ft_stats is not None else None}
 
@@ -297,16 +324,31 @@ class UDPCell:
                 self.sock.close()
 
     # ------------------------------------------------------------------ phase of the real-time loop
-    def align(self) -> float:
-        """Wait for a fresh STATE datagram; return the perf_counter time of its arrival [s]."""
+    def align(self, window_s: float = 0.1) -> float:
+        """The perf_counter time [s] of a STATE arrival on the server's undelayed tick grid.
+
+        One arrival is late by whatever delayed the server's tick or this
+        process's wake-up; aligned on a late one, the whole run keeps that
+        phase, and a phase past the cycle's compute time makes every TORQUE
+        miss its tick (seen: 2134 of 2273 plant periods held). Over `window_s`
+        the earliest arrival modulo the period is the grid (delays are >= 0);
+        the arrivals' spread is kept in `align_spread_s`.
+        """
+        T = self.period_s
+        first, offsets = None, []
         self._absorb()
-        end = time.monotonic() + 1.0
-        while True:
+        end = time.monotonic() + 1.0 + window_s
+        while first is None or time.perf_counter() - first < window_s:
             left = end - time.monotonic()
             if left <= 0:
+                if first is not None:
+                    break  # the states stopped inside the window: align on those seen
                 raise DeviceError("robot link: the server sends no states (is its loop running?)")
             ready, _, _ = select.select([self.sock], [], [], left)
             if ready:
                 arrival = time.perf_counter()
                 if self._absorb():
-                    return arrival
+                    first = arrival if first is None else first
+                    offsets.append((arrival - first + 0.5 * T) % T - 0.5 * T)  # in [-T/2, T/2)
+        self.align_spread_s = max(offsets) - min(offsets)
+        return first + min(offsets)
