@@ -17,6 +17,11 @@
 // (dlopen of that file, dlsym), and the structs are read with the headers of the `mujoco` wheel this
 // was built against. Both must be the same MuJoCo: the constructor refuses a runtime version other
 // than the headers' and checks that the struct fields it uses sit where Python's views say they are.
+//
+// MuJoCo errors: MuJoCo's default handler prints and exits the process. The bindings turn an error
+// into mujoco.FatalError by installing a thread-local log handler around each call that longjmps back
+// to them; `run` does the same (the private _mjPRIVATE_setTlsLogHandler the bindings use, looked up
+// like the rest), so an error in a substep raises mujoco.FatalError here too, as in the Python loop.
 
 #include <dlfcn.h>
 #include <pybind11/numpy.h>
@@ -25,6 +30,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csetjmp>
+#include <cstdio>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -40,6 +47,8 @@ using StepFn = void (*)(const mjModel*, mjData*);
 using SkipFn = void (*)(const mjModel*, mjData*, int, int);
 using VersionFn = int (*)();
 using ContactForceFn = void (*)(const mjModel*, const mjData*, int, mjtNum*);
+using SetLogFn = mjfLogHandler (*)(mjfLogHandler);
+using GetLogFn = mjfLogHandler (*)();
 
 struct Api {
   StepFn step = nullptr, forward = nullptr, check_pos = nullptr, check_vel = nullptr, check_acc = nullptr;
@@ -47,6 +56,28 @@ struct Api {
   SkipFn forward_skip = nullptr;
   VersionFn version = nullptr;
   ContactForceFn contact_force = nullptr;
+  SetLogFn set_tls_log = nullptr;  // _mjPRIVATE_setTlsLogHandler: this thread's handler, returns the previous
+  GetLogFn global_log = nullptr;   // _mjPRIVATE_getGlobalLogHandler
+};
+
+// The error interception of `Substeps::run` (see the header comment); nothing with a destructor may
+// live across the setjmp.
+thread_local std::jmp_buf error_jmp;
+thread_local char error_msg[1200];
+thread_local mjfLogHandler forward_log = nullptr;  // where warnings and info still go
+
+void on_log(const mjLogMessage* msg) {
+  if (msg->level != mjLOG_ERROR) {
+    if (forward_log != nullptr) forward_log(msg);
+    return;
+  }
+  std::snprintf(error_msg, sizeof error_msg, "%s: %s", msg->func != nullptr ? msg->func : "MuJoCo", msg->subject);
+  std::longjmp(error_jmp, 1);
+}
+
+// mujoco.FatalError, raised from MuJoCoError (registered in the module init)
+struct MuJoCoError : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 template <class F>
@@ -71,6 +102,8 @@ Api load_api(const std::string& path) {
   a.implicit = symbol<StepFn>(lib, "mj_implicit");
   a.version = symbol<VersionFn>(lib, "mj_version");
   a.contact_force = symbol<ContactForceFn>(lib, "mj_contactForce");
+  a.set_tls_log = symbol<SetLogFn>(lib, "_mjPRIVATE_setTlsLogHandler");
+  a.global_log = symbol<GetLogFn>(lib, "_mjPRIVATE_getGlobalLogHandler");
   return a;
 }
 
@@ -105,6 +138,8 @@ double np_interp(double x, const std::vector<double>& xp, const std::vector<doub
   }
   return r;
 }
+
+constexpr int kMuJoCoFailed = 1, kSpringFailed = 2;  // Substeps::guarded_period's failures
 
 class Substeps {
  public:
@@ -159,30 +194,29 @@ class Substeps {
   // One control period. reuse: the state is the one the last mj_forward saw (Cell._fwd_time == d.time).
   // Returns the number of substeps that ended with a contact (d.ncon > 0), as Cell.step counts them.
   int run(bool reuse) {
-    py::gil_scoped_release nogil;  // MuJoCo's own arrays only: other Python threads may run meanwhile
-    const int flags = m_->opt.disableflags;
-    m_->opt.disableflags = flags | mjDSBL_SENSOR;  // no sensor stage inside the substeps (sim/cell.py)
     int contacts = 0;
-    for (int k = 0; k < n_; ++k) {
-      apply();
-      if (k == 0 && reuse && integrate_) {  // Cell._step_after_forward
-        api_.check_pos(m_, d_);
-        api_.check_vel(m_, d_);
-        api_.forward_skip(m_, d_, mjSTAGE_VEL, 1);
-        api_.check_acc(m_, d_);
-        integrate_(m_, d_);
-      } else {
-        api_.step(m_, d_);
-      }
-      contacts += d_->ncon > 0;
+    int failed;
+    {
+      py::gil_scoped_release nogil;  // MuJoCo's own arrays only: other Python threads may run meanwhile
+      const int flags = m_->opt.disableflags;
+      failed = guarded_period(reuse, &contacts);
+      m_->opt.disableflags = flags;  // on every path: an error may leave the sensor stage off
     }
-    m_->opt.disableflags = flags;
-    api_.forward(m_, d_);
+    if (failed == kMuJoCoFailed) throw MuJoCoError(error_msg);
+    if (failed == kSpringFailed) throw std::domain_error(error_msg);
     return contacts;
   }
 
   // PlantForces.apply alone (for the tests): qfrc_applied from the current qpos, qvel.
   void apply() {
+    if (!std::isfinite(d_->qpos[sq_])) {
+      spring_message(d_->qpos[sq_]);
+      throw std::domain_error(error_msg);
+    }
+    apply_forces();
+  }
+
+  void apply_forces() {  // apply() without the check (guarded_period checks first)
     double* qfrc = d_->qfrc_applied;
     if (nf_ > 0) {
       const double* qvel = d_->qvel;
@@ -200,15 +234,64 @@ class Substeps {
         qfrc[j] = s;
       }
     }
-    qfrc[sv_] = -spring(d_->qpos[sq_]);
+    qfrc[sv_] = -spring_force(d_->qpos[sq_]);
   }
 
-  // SpringTable.force
+  // SpringTable.force (a non-finite deflection raises ValueError, as there)
   double spring(double x) const {
+    if (!std::isfinite(x)) {
+      spring_message(x);
+      throw std::domain_error(error_msg);
+    }
+    return spring_force(x);
+  }
+
+  // The substeps and the control instant's mj_forward under this thread's error handler; returns 0,
+  // kMuJoCoFailed (error_msg holds MuJoCo's message) or kSpringFailed. No automatic object with a
+  // destructor lives here (longjmp), and nothing here throws.
+  int guarded_period(bool reuse, int* contacts) {
+    const int flags = m_->opt.disableflags;
+    const mjfLogHandler prev = api_.set_tls_log(&on_log);
+    forward_log = prev != nullptr ? prev : api_.global_log();
+    if (setjmp(error_jmp) != 0) {
+      api_.set_tls_log(prev);
+      return kMuJoCoFailed;
+    }
+    m_->opt.disableflags = flags | mjDSBL_SENSOR;  // no sensor stage inside the substeps (sim/cell.py)
+    for (int k = 0; k < n_; ++k) {
+      if (!std::isfinite(d_->qpos[sq_])) {
+        spring_message(d_->qpos[sq_]);
+        api_.set_tls_log(prev);
+        return kSpringFailed;
+      }
+      apply_forces();
+      if (k == 0 && reuse && integrate_) {  // Cell._step_after_forward
+        api_.check_pos(m_, d_);
+        api_.check_vel(m_, d_);
+        api_.forward_skip(m_, d_, mjSTAGE_VEL, 1);
+        api_.check_acc(m_, d_);
+        integrate_(m_, d_);
+      } else {
+        api_.step(m_, d_);
+      }
+      *contacts += d_->ncon > 0;
+    }
+    m_->opt.disableflags = flags;
+    api_.forward(m_, d_);
+    api_.set_tls_log(prev);
+    return 0;
+  }
+
+  static void spring_message(double x) {
+    std::snprintf(error_msg, sizeof error_msg, "tool spring deflection x = %g m is not finite: the simulation diverged", x);
+  }
+
+  double spring_force(double x) const {
     if (x <= 0.0) return 0.0;
     const double u = x / sh_;
-    const long i = static_cast<long>(u);
     const long n = static_cast<long>(sf_.size());
+    if (!(u < static_cast<double>(n - 1))) return sf_[n - 1];  // before the cast: a huge u does not fit a long
+    const long i = static_cast<long>(u);
     if (i >= n - 1) return sf_[n - 1];
     const double f0 = sf_[i];
     return f0 + (u - static_cast<double>(i)) * (sf_[i + 1] - f0);
@@ -408,6 +491,14 @@ class Substeps {
 PYBIND11_MODULE(_plant, mod) {
   mod.doc() = "The physics substeps of one control period through MuJoCo's C API (native/plant.cpp).";
   mod.attr("MUJOCO_HEADER_VERSION") = mjVERSION_HEADER;
+  static py::handle fatal = py::object(py::module_::import("mujoco").attr("FatalError")).release();  // kept for the process
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const MuJoCoError& e) {
+      PyErr_SetString(fatal.ptr(), e.what());
+    }
+  });
   py::class_<Substeps>(mod, "Substeps")
       .def(py::init<py::object, py::object, const std::string&, py::array, py::array, py::array,
                     py::array_t<double, py::array::c_style | py::array::forcecast>,

@@ -173,3 +173,35 @@ def test_the_compiled_substeps_keep_mujocos_structs_alive():
     del cell
     gc.collect()
     assert plant.run(False) == 0  # the MjModel / MjData it steps are still there (held by the object)
+
+
+@needs_plant
+@pytest.mark.parametrize("backend", ["python", "compiled"])
+def test_a_mujoco_error_in_a_substep_raises_and_restores_the_flags(backend):
+    import mujoco  # noqa: PLC0415
+
+    cell = Cell(CellConfig(backend=backend))
+    flags = cell.model.opt.disableflags
+    cell.model.opt.integrator = 7  # no mjtIntegrator: mj_step calls mju_error (MuJoCo's handler would exit)
+    cell._integrate = None
+    with pytest.raises(mujoco.FatalError, match="mj_step: invalid integrator"):
+        cell.step()
+    assert cell.model.opt.disableflags == flags  # the substeps' sensor switch is undone on the error path too
+    cell.model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    cell.step()  # the handler was put back: the cell steps on
+
+
+@needs_plant
+def test_the_spring_refuses_a_non_finite_deflection_as_the_python_table_does():
+    cell = Cell(CellConfig(backend="compiled"))
+    table = cell._forces.spring.table
+    for x in (1e300, 1e20, 0.0219, 0.05):  # past the stop (a huge u once overflowed the index cast)
+        assert cell._substeps.spring(x) == table.force(x)
+    for x in (np.inf, np.nan):
+        for f in (cell._substeps.spring, table.force):
+            with pytest.raises(ValueError, match="tool spring deflection x = .* is not finite"):
+                f(x)
+    q = cell._forces.spring.q
+    cell.data.qpos[q] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        cell.step()  # the compiled period checks before it writes a NaN force into qfrc_applied

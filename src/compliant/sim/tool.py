@@ -20,6 +20,7 @@ grid so the plant can evaluate it every physics step in plain Python.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -133,10 +134,14 @@ class SpringTable:
         self._fmax = self._f[-1]
 
     def force(self, x: float) -> float:
-        """Axial force [N] at deflection x [m] (0 for x <= 0)."""
+        """Axial force [N] at deflection x [m] (0 for x <= 0; ValueError for a non-finite x)."""
         if x <= 0.0:
             return 0.0
         u = x / self.h
+        if not u < self.n - 1:  # the clamp, and NaN / inf (which int() would refuse with a bare message)
+            if not math.isfinite(x):
+                raise ValueError(f"tool spring deflection x = {x:g} m is not finite: the simulation diverged")
+            return self._fmax
         i = int(u)
         if i >= self.n - 1:
             return self._fmax
