@@ -204,3 +204,46 @@ def test_background_writer_error_reaches_the_loop_and_a_safety_stop_still_flushe
             w2.append(_row(0))
             raise SafetyTrip("joint 2 torque limit", t=0.004)
     assert read_log(tmp_path / "ok")["q"].shape == (1, 6)
+
+
+def test_after_a_writer_failure_appends_are_refused_by_name_and_the_count_is_of_rows_on_disk(tmp_path):
+    w = LogWriter(tmp_path / "log", COLS, flush_every=2, background=True)
+    real, calls = w._write_part, []
+
+    def second_fails(final, bufs, n):
+        calls.append(final.name)
+        if len(calls) == 2:
+            raise OSError("disk full (test)")
+        real(final, bufs, n)
+
+    w._write_part = second_fails
+    with pytest.raises(ConfigError, match="writing a part failed: disk full"):
+        for i in range(50):
+            w.append_values((float(i), 0, np.zeros(6), np.zeros(3)))
+    with pytest.raises(ConfigError, match="writing a part failed"):  # not an IndexError of a full buffer
+        w.append(_row(99))
+    try:
+        w.close()
+    except ConfigError:
+        pass
+    assert w.rows_written == 2 == len(read_log(tmp_path / "log")["t"])  # the part on disk, not the parts queued
+
+
+def test_a_log_error_on_close_does_not_replace_the_exception_in_flight(tmp_path):
+    w = LogWriter(tmp_path / "log", COLS, flush_every=250, background=True)
+    w._write_part = lambda *a: (_ for _ in ()).throw(OSError("disk full (test)"))
+    with pytest.raises(KeyboardInterrupt) as e:
+        with w:
+            w.append(_row(0))
+            raise KeyboardInterrupt
+    assert any("closing the log failed as well" in n for n in e.value.__notes__)
+
+
+def test_a_program_that_never_closes_its_background_log_still_writes_the_flushed_parts(tmp_path):
+    code = ("import numpy as np, sys\nfrom compliant.analysis.log import LogWriter\n"
+            "w = LogWriter(sys.argv[1], {'t': 'float64', 'q': 6}, flush_every=100000, background=True)\n"
+            "for i in range(100000 - 1):\n    w.append_values((float(i), np.zeros(6)))\n"
+            "print(w.flush().name)\n")  # the interpreter ends at once, the writer thread is a daemon
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "log")], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "part-00000.parquet"
+    assert len(read_log(tmp_path / "log")["t"]) == 100000 - 1

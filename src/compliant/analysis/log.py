@@ -54,10 +54,12 @@ circle in the xz-plane (`|p_xz - c_xz| - r`), `e_f = f_e_y - f_ref_y`.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import queue
 import re
+import sys
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -250,6 +252,9 @@ class LogWriter:
             self._jobs: queue.Queue = queue.Queue()
             self._thread = threading.Thread(target=self._writer, name=f"LogWriter {self.path}", daemon=True)
             self._thread.start()
+            # a daemon thread dies with the interpreter: a program that ends without close() would lose
+            # the parts flush() already named; at exit the queue is written out first (close)
+            atexit.register(self._close_at_exit)
 
     def _new_buffers(self) -> dict[str, np.ndarray]:
         return {c.name: np.zeros((self.flush_every, c.width), dtype=c.dtype) for c in self.columns}
@@ -266,6 +271,8 @@ class LogWriter:
         """Buffer one row: `row[name]` is a scalar or a length-k vector for every group."""
         if self.closed:
             raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
+        if self._error is not None:  # the writer failed: no row is taken after that (every append says so)
+            self._raise_writer_error()
         i = self._n
         if len(row) != len(self._vec):
             self._key_error(row)
@@ -296,6 +303,8 @@ class LogWriter:
         """
         if self.closed:
             raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
+        if self._error is not None:  # the writer failed: no row is taken after that (every append says so)
+            self._raise_writer_error()
         if len(values) != len(self._setters):
             raise ShapeError(f"log row needs {len(self._setters)} values (columns {list(self._vec)}), got {len(values)}")
         i = self._n
@@ -331,12 +340,12 @@ class LogWriter:
         final = self.path / f"part-{self._part:05d}.parquet"
         if self._thread is None:
             self._write_part(final, self._bufs, n)
+            self.rows_written += n
         else:
             full = self._bufs
             self._use(self._free.get())  # the other set (waits only if the writer is a whole part behind)
             self._jobs.put((final, full, n))
         self._part += 1
-        self.rows_written += n
         self._n = 0
         return final
 
@@ -349,6 +358,7 @@ class LogWriter:
             try:
                 if self._error is None:
                     self._write_part(final, bufs, n)
+                    self.rows_written += n  # on disk (this thread's count; read after close)
             except BaseException as e:  # noqa: BLE001  (handed to the loop's thread, raised there)
                 self._error = e
             finally:
@@ -386,19 +396,33 @@ class LogWriter:
             return
         self.closed = True
         try:
-            self._flush()  # after a reported writer failure too: close ends the writer either way
+            if self._error is None:
+                self._flush()
         finally:
             if self._thread is not None:
                 self._jobs.put(None)
                 self._thread.join()
                 self._thread = None
+                atexit.unregister(self._close_at_exit)
         self._raise_writer_error(again=False)
+
+    def _close_at_exit(self) -> None:
+        try:
+            self.close()
+        except Exception as e:  # noqa: BLE001  at exit there is nobody left to raise to
+            print(f"compliant: {e}", file=sys.stderr)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, exc, tb):
+        if exc is None:
+            self.close()
+            return False
+        try:  # the body's exception (a safety stop, Ctrl-C) stays the one raised
+            self.close()
+        except Exception as e:  # noqa: BLE001
+            exc.add_note(f"closing the log failed as well: {e}")
         return False
 
 
