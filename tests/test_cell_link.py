@@ -311,6 +311,27 @@ def test_server_drives_hold_position_after_the_command_timeout(cfg):
         server.close()
 
 
+def test_a_fresh_torque_on_a_late_tick_starts_the_command_timeout_after_its_own_period(cfg):
+    """A tick that catches up 3 periods applies a fresh torque in the first: 2 are held, not 3."""
+    import types
+
+    cell = setup.build_cell(cfg, 0)
+    server = CellServer(cell, fingerprint=cell_fingerprint(cfg), port=0, ft_port=0)
+    try:
+        server._begin(("127.0.0.1", 1), 0.0)
+        seen = []
+        for fresh, periods in [(True, 3), (False, 1), (False, 1)]:
+            if fresh:
+                q = cell.read().q1
+                server._pending = types.SimpleNamespace(tau1=cell.static_torque(1, q), tau2=None)
+            server._step(periods)
+            seen.append((server._stale, server.drive_holds))
+        # the limit is 3 stale periods: the hold begins on the 4th, the second silent tick
+        assert seen == [(2, 0), (3, 0), (4, 1)], seen
+    finally:
+        server.close()
+
+
 def test_server_command_timeout_is_checked(cfg):
     cell = setup.build_cell(cfg, 0)
     for bad in (0.0, -1.0, float("nan")):

@@ -248,7 +248,8 @@ class CellServer:
 
     def _step(self, periods: int) -> None:
         """`periods` plant periods (1, more after a late tick) on the newest command, then the next state."""
-        if self._pending is not None:
+        fresh = self._pending is not None
+        if fresh:
             self.cell.write(self._pending.tau1, self._pending.tau2)
             self._flags, self._stale, self._drive_hold = 0, 0, None
         else:
@@ -261,7 +262,7 @@ class CellServer:
         if n > 1:
             self._flags = rl.FLAG_HELD
         for k in range(n):
-            if k > 0 or self._flags:  # this plant period runs on a held torque
+            if k > 0 or not fresh:  # this plant period runs on a held torque (a fresh one's first is not)
                 self._stale += 1
                 self._watchdog()
             self.cell.step()
