@@ -169,3 +169,19 @@ def test_difference_velocity_divides_by_the_elapsed_periods():
     d.reset([0.0])
     assert d.step([0.024], periods=3)[0] == pytest.approx(2.0)
     assert d.step([0.032])[0] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_periods_and_z_are_checked_before_the_state_moves(compiled):
+    kv = KalmanVelocity.for_bandwidth(0.004, 1e-5, 40.0, 2, "ca", compiled=compiled)
+    d = DifferenceVelocity(0.004, 2)
+    for f in (kv, d):
+        f.reset([0.0, 0.0])
+        for bad in (0, -1, 1.5, "2"):
+            with pytest.raises(ConfigError, match=r"periods = .* is invalid; valid: a whole number"):
+                f.step(np.array([0.1, 0.1]), bad)
+    x = kv.x.copy()
+    with pytest.raises(ValueError, match=r"z must have shape \(2,\)"):
+        kv.step([0.1, 0.2, 0.3], 2)
+    assert np.array_equal(kv.x, x)  # not predicted before the refusal
+    assert np.isfinite(d.step(np.array([0.004, 0.008]), np.int64(1))).all()

@@ -216,6 +216,8 @@ class KalmanVelocity:
         measurement (the Kalman filter's step for a missing sample; the gain
         stays the steady-state one) before this update.
         """
+        if periods != 1:
+            _check_periods(periods)
         if not self._started:
             self.reset(z)
             return self.qd
@@ -225,6 +227,7 @@ class KalmanVelocity:
                 return self.qd
             except (TypeError, ValueError):  # checked before anything is written: another dtype or shape
                 pass  # goes the NumPy way (which converts it, or raises its own error)
+        z = _shape(z, self.n, "z")  # before the prediction: a refused z leaves the state as it was
         for _ in range(periods - 1):
             self._predict()
         self._predict()
@@ -319,6 +322,12 @@ def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
         else:
             hi = mid
     return 10.0 ** (0.5 * (lo + hi))
+
+
+def _check_periods(periods) -> None:
+    if not (isinstance(periods, (int, np.integer)) and periods >= 1):
+        raise ConfigError(f"periods = {periods!r} is invalid; valid: a whole number of sample periods >= 1 "
+                          "(a repeated measurement is not filtered again: skip the step)")
 
 
 def _shape(x, n, name) -> np.ndarray:
@@ -433,6 +442,8 @@ class DifferenceVelocity:
 
     def step(self, z, periods: int = 1) -> np.ndarray:
         """(z - q_prev) / (periods T): `periods` sample periods since the last measurement (KalmanVelocity.step)."""
+        if periods != 1:
+            _check_periods(periods)
         if not self._started:
             self.reset(z)
             return self.qd
