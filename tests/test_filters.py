@@ -185,3 +185,39 @@ def test_periods_and_z_are_checked_before_the_state_moves(compiled):
         kv.step([0.1, 0.2, 0.3], 2)
     assert np.array_equal(kv.x, x)  # not predicted before the refusal
     assert np.isfinite(d.step(np.array([0.004, 0.008]), np.int64(1))).all()
+
+
+@pytest.mark.parametrize("model", ["ca", "cv"])
+@pytest.mark.parametrize("periods", [1, 2, 4, 10])
+def test_the_gain_after_a_gap_is_the_covariance_recursions(model, periods):
+    """gain_after(n) against a plain Kalman covariance recursion run to steady state, then n - 1 missed updates."""
+    kv = KalmanVelocity.for_bandwidth(0.004, [1e-5, 4e-5], 40.0, 2, model)
+    F, g = kv.F, kv.g
+    k = F.shape[0]
+    for j in range(2):
+        Q, r = kv.process_std[j] ** 2 * np.outer(g, g), kv.R[j]
+        P = np.eye(k) * 1e3  # posterior, far from steady
+        for _ in range(4000):
+            P = F @ P @ F.T + Q
+            K = P[:, 0] / (P[0, 0] + r)
+            P = P - np.outer(K, P[0])
+        assert np.allclose(K, kv.K[:, j], rtol=1e-6)  # the recursion reached the DARE's steady gain
+        for _ in range(periods):
+            P = F @ P @ F.T + Q
+        K_gap = P[:, 0] / (P[0, 0] + r)
+        assert np.allclose(kv.gain_after(periods)[:, j], K_gap, rtol=1e-6, atol=0)  # as the DARE and the recursion agree
+    assert kv.gain_after(periods) is kv.gain_after(periods)  # cached
+    if periods > 1:
+        assert kv.gain_after(periods)[0, 0] > kv.K[0, 0]  # a grown prediction trusts the measurement more
+
+
+def test_the_compiled_and_numpy_steps_agree_after_a_gap():
+    a = KalmanVelocity.for_bandwidth(0.004, 1e-5, 40.0, 3, "ca", compiled=None)
+    b = KalmanVelocity.for_bandwidth(0.004, 1e-5, 40.0, 3, "ca", compiled=False)
+    rng = np.random.default_rng(1)
+    for f in (a, b):
+        f.reset(np.zeros(3))
+    for i in range(200):
+        z = np.sin(0.01 * i * np.arange(1, 4)) + 1e-5 * rng.standard_normal(3)
+        n = 1 if i % 7 else 3
+        assert np.allclose(a.step(z, n), b.step(z, n), rtol=1e-12, atol=1e-12)

@@ -109,14 +109,36 @@ def _model_matrices(model: str, T: float):
     return F, g
 
 
-def steady_gain(F, g, s2: float, r: float) -> np.ndarray:
-    """Steady-state Kalman gain (k,) for x+ = F x + g w (var w = s2), z = x[0] + v (var v = r)."""
+def steady_covariance(F, g, s2: float, r: float) -> np.ndarray:
+    """Steady-state predicted covariance (k, k) for x+ = F x + g w (var w = s2), z = x[0] + v (var v = r)."""
     k = F.shape[0]
     H = np.zeros((1, k))
     H[0, 0] = 1.0
     Q = s2 * np.outer(g, g) + 1e-300 * np.eye(k)
-    P = solve_discrete_are(F.T, H.T, Q, np.array([[r]]))  # predicted covariance
-    return (P @ H.T / (H @ P @ H.T + r)).ravel()
+    return solve_discrete_are(F.T, H.T, Q, np.array([[r]]))
+
+
+def steady_gain(F, g, s2: float, r: float) -> np.ndarray:
+    """Steady-state Kalman gain (k,) for x+ = F x + g w (var w = s2), z = x[0] + v (var v = r)."""
+    P = steady_covariance(F, g, s2, r)
+    return P[:, 0] / (P[0, 0] + r)
+
+
+def gap_gain(F, g, s2: float, r: float, periods: int) -> np.ndarray:
+    """Kalman gain (k,) of a measurement `periods` sample periods after the last one, from the steady state.
+
+    The steady posterior covariance P+ = (I - K H) P is predicted `periods`
+    times (P <- F P F^T + s2 g g^T) with no update in between; the gain of
+    that covariance weighs the measurement against a prediction that has
+    grown uncertain. periods = 1 gives `steady_gain`.
+    """
+    P = steady_covariance(F, g, s2, r)
+    K = P[:, 0] / (P[0, 0] + r)
+    P = P - np.outer(K, P[0])  # (I - K H) P
+    Q = s2 * np.outer(g, g)
+    for _ in range(periods):
+        P = F @ P @ F.T + Q
+    return P[:, 0] / (P[0, 0] + r)
 
 
 class KalmanVelocity:
@@ -154,6 +176,7 @@ class KalmanVelocity:
         self.K = np.empty((k, n))
         for j in range(n):
             self.K[:, j] = steady_gain(F, g, self.process_std[j] ** 2, self.R[j])
+        self._gap_K = {1: self.K}  # periods -> gain of a measurement after that gap (gain_after)
         self.x = np.zeros((k, n))  # rows: q, qd(, qdd)
         self.q, self.qd = self.x[0], self.x[1]
         self._nu = np.zeros(n)
@@ -198,6 +221,17 @@ class KalmanVelocity:
         """Default filter for a robot's encoders (`robot.limits.encoder_res`)."""
         return cls.for_bandwidth(period_s, robot.limits.encoder_res, bandwidth_hz, robot.n, model)
 
+    def gain_after(self, periods: int) -> np.ndarray:
+        """Gain (k, n) of a measurement `periods` sample periods after the last one (`gap_gain`; cached)."""
+        K = self._gap_K.get(periods)
+        if K is None:
+            K = np.empty_like(self.K)
+            for j in range(self.n):
+                K[:, j] = gap_gain(self.F, self.g, self.process_std[j] ** 2, self.R[j], periods)
+            if len(self._gap_K) < GAP_GAINS_CACHED:
+                self._gap_K[periods] = K
+        return K
+
     # ------------------------------------------------------------------ running
     def reset(self, q0, qd0=None) -> None:
         """Start at angles q0 (and velocities qd0, default 0; acceleration 0)."""
@@ -213,17 +247,22 @@ class KalmanVelocity:
         `periods`: sample periods since the last measurement (> 1 when samples
         were missed, e.g. a networked plant that advanced several periods in
         one message): the state is predicted over the missed ones without a
-        measurement (the Kalman filter's step for a missing sample; the gain
-        stays the steady-state one) before this update.
+        measurement (the Kalman filter's step for a missing sample), and the
+        update takes the gain of the covariance grown over the gap
+        (`gain_after`). Simplification: the steps after it take the
+        steady-state gain again (the exact filter's gain decays back to it
+        over a few periods).
         """
+        K = self.K
         if periods != 1:
             _check_periods(periods)
+            K = self.gain_after(int(periods))
         if not self._started:
             self.reset(z)
             return self.qd
         if self._kstep is not None and type(z) is np.ndarray:
             try:
-                self._kstep(self.x, self.K, z, self.T, self._half_T2, periods, self._ca)
+                self._kstep(self.x, K, z, self.T, self._half_T2, periods, self._ca)
                 return self.qd
             except (TypeError, ValueError):  # checked before anything is written: another dtype or shape
                 pass  # goes the NumPy way (which converts it, or raises its own error)
@@ -232,7 +271,7 @@ class KalmanVelocity:
             self._predict()
         self._predict()
         np.subtract(z, self.q, out=self._nu)  # update with the innovation z - q
-        np.multiply(self.K, self._nu, out=self._Knu)
+        np.multiply(K, self._nu, out=self._Knu)
         self.x += self._Knu
         return self.qd
 
@@ -322,6 +361,9 @@ def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
         else:
             hi = mid
     return 10.0 ** (0.5 * (lo + hi))
+
+
+GAP_GAINS_CACHED = 64  # gap lengths whose gains KalmanVelocity keeps (longer gaps are rare: computed each time)
 
 
 def _check_periods(periods) -> None:
