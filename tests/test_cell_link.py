@@ -332,6 +332,35 @@ def test_a_fresh_torque_on_a_late_tick_starts_the_command_timeout_after_its_own_
         server.close()
 
 
+def test_the_drive_hold_damps_from_its_first_period(cfg, monkeypatch):
+    """The hold's velocity estimate starts from the period before it: a spinning wrist is braked at once."""
+    import types
+
+    from compliant.sim.hold import JointHold
+
+    def wrist_speed_after_first_hold_period():
+        cell = setup.build_cell(cfg, 0)
+        server = CellServer(cell, fingerprint=cell_fingerprint(cfg), port=0, ft_port=0)
+        try:
+            server._begin(("127.0.0.1", 1), 0.0)
+            for _ in range(25):  # spin the wrist up on fresh torques (past its stiction)
+                spin = cell.static_torque(1, cell.read().q1) + np.array([0, 0, 0, 0, 0, 10.0])
+                server._pending = types.SimpleNamespace(tau1=spin, tau2=None)
+                server._step(1)
+            for _ in range(server.command_timeout_periods + 1):  # stale up to the limit, then the first held
+                server._step(1)
+            assert server.drive_holds == 1 and server.drive_hold_periods == 1
+            return abs(cell.truth().qd1[5]), None
+        finally:
+            server.close()
+
+    primed, _ = wrist_speed_after_first_hold_period()
+    monkeypatch.setattr(JointHold, "prime", lambda self, q: None)  # as before: no velocity on the first call
+    unprimed, _ = wrist_speed_after_first_hold_period()
+    print(f"wrist speed after the hold's first period: primed {primed:.3f}, unprimed {unprimed:.3f} rad/s")
+    assert primed < 0.8 * unprimed
+
+
 def test_server_command_timeout_is_checked(cfg):
     cell = setup.build_cell(cfg, 0)
     for bad in (0.0, -1.0, float("nan")):

@@ -166,6 +166,7 @@ class CellServer:
         self._flags, self._k = 0, None
         self._stale = 0  # plant periods since the last fresh torque
         self._drive_hold = None  # (JointHold of robot 1, of robot 2 or None) while the drives hold position
+        self._q_last = (None, None)  # the encoders one period before the newest, while a torque is stale
         self.drive_holds = self.drive_hold_periods = 0
         self._torques = SequenceTracker()  # gaps in the TORQUE numbers: datagrams lost
         self.lag_periods = 0  # plant periods not caught up after late ticks
@@ -273,12 +274,20 @@ class CellServer:
     def _watchdog(self) -> None:
         """Past the command timeout, the drives hold the joints where they are (see the module docstring)."""
         lim = self.command_timeout_periods
-        if lim is None or self._stale <= lim:
+        if lim is None:
             return
         cell, r = self.cell, self.cell.read()
+        if self._stale <= lim:
+            self._q_last = (r.q1, r.q2)  # the period before a hold: its first velocity estimate starts there
+            return
         if self._drive_hold is None:
             self.drive_holds += 1
-            self._drive_hold = (cell.joint_hold(1, r.q1), cell.joint_hold(2, r.q2) if r.q2 is not None else None)
+            h1 = cell.joint_hold(1, r.q1)
+            h2 = cell.joint_hold(2, r.q2) if r.q2 is not None else None
+            for h, q in zip((h1, h2), self._q_last):
+                if h is not None and q is not None:
+                    h.prime(q)  # damped from its first period (a spinning wrist is not left one period free)
+            self._drive_hold = (h1, h2)
         h1, h2 = self._drive_hold
         cell.write(h1(r.q1), None if h2 is None else h2(r.q2))
         self.drive_hold_periods += 1

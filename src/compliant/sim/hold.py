@@ -62,6 +62,10 @@ class JointHold:
         a = self.kp * (self.q_ref - q) - self.kd * qd
         return self.inertia(q) @ a + self.static_torque(q)
 
+    def prime(self, q_prev) -> None:
+        """The encoder angles of one period before the next call: its velocity estimate is then a real one."""
+        self._q_prev = vec(q_prev, self.robot.n, "q_prev").copy()
+
     def reset(self, q_ref=None) -> None:
         if q_ref is not None:
             self.q_ref = vec(q_ref, self.robot.n, "q_ref").copy()
