@@ -221,3 +221,19 @@ def test_the_compiled_and_numpy_steps_agree_after_a_gap():
         z = np.sin(0.01 * i * np.arange(1, 4)) + 1e-5 * rng.standard_normal(3)
         n = 1 if i % 7 else 3
         assert np.allclose(a.step(z, n), b.step(z, n), rtol=1e-12, atol=1e-12)
+
+
+def test_a_gap_costs_a_lookup_not_a_riccati_solve(monkeypatch):
+    """The gap gains are tabulated at construction: a step after any gap solves no DARE (it once took 4-95 ms)."""
+    import compliant.sensors.filters as filters
+
+    kv = KalmanVelocity.for_bandwidth(0.004, 1e-5, 40.0, 6, "ca")
+    kv.reset(np.zeros(6))
+
+    def no_solve(*a, **k):
+        raise AssertionError("solve_discrete_are called in the loop")
+
+    monkeypatch.setattr(filters, "solve_discrete_are", no_solve)
+    for n in (1, 2, 17, 64, 65, 500):
+        kv.step(np.zeros(6), n)
+    assert kv.gain_after(500) is kv.gain_after(filters.GAP_GAINS_TABULATED)  # beyond the table: its last gain

@@ -174,9 +174,12 @@ class KalmanVelocity:
         self.F, self.g = F, g
         k = F.shape[0]
         self.K = np.empty((k, n))
+        P_post = np.empty((n, k, k))  # steady posterior covariance per joint: where a gap starts from
         for j in range(n):
-            self.K[:, j] = steady_gain(F, g, self.process_std[j] ** 2, self.R[j])
-        self._gap_K = {1: self.K}  # periods -> gain of a measurement after that gap (gain_after)
+            P = steady_covariance(F, g, self.process_std[j] ** 2, self.R[j])
+            self.K[:, j] = P[:, 0] / (P[0, 0] + self.R[j])
+            P_post[j] = P - np.outer(self.K[:, j], P[0])
+        self._gap_K = _gap_gains(F, g, self.process_std ** 2, self.R, P_post, self.K)
         self.x = np.zeros((k, n))  # rows: q, qd(, qdd)
         self.q, self.qd = self.x[0], self.x[1]
         self._nu = np.zeros(n)
@@ -222,15 +225,14 @@ class KalmanVelocity:
         return cls.for_bandwidth(period_s, robot.limits.encoder_res, bandwidth_hz, robot.n, model)
 
     def gain_after(self, periods: int) -> np.ndarray:
-        """Gain (k, n) of a measurement `periods` sample periods after the last one (`gap_gain`; cached)."""
-        K = self._gap_K.get(periods)
-        if K is None:
-            K = np.empty_like(self.K)
-            for j in range(self.n):
-                K[:, j] = gap_gain(self.F, self.g, self.process_std[j] ** 2, self.R[j], periods)
-            if len(self._gap_K) < GAP_GAINS_CACHED:
-                self._gap_K[periods] = K
-        return K
+        """Gain (k, n) of a measurement `periods` sample periods after the last one (`gap_gain`).
+
+        Tabulated at construction for gaps up to GAP_GAINS_TABULATED periods
+        (a lookup in the loop); a longer gap takes the longest's gain, a
+        simplification: by then the prediction is so uncertain that the gain
+        has nearly reached its limit (measured position taken almost as is).
+        """
+        return self._gap_K[min(periods, GAP_GAINS_TABULATED) - 1]
 
     # ------------------------------------------------------------------ running
     def reset(self, q0, qd0=None) -> None:
@@ -363,7 +365,17 @@ def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
     return 10.0 ** (0.5 * (lo + hi))
 
 
-GAP_GAINS_CACHED = 64  # gap lengths whose gains KalmanVelocity keeps (longer gaps are rare: computed each time)
+GAP_GAINS_TABULATED = 64  # gap lengths (periods) whose gains KalmanVelocity tabulates (256 ms at 250 Hz)
+
+
+def _gap_gains(F, g, s2, r, P_post, K1) -> list:
+    """Gains (k, n) after gaps of 1 .. GAP_GAINS_TABULATED periods, all joints at once (see `gap_gain`)."""
+    Q = s2[:, None, None] * np.outer(g, g)[None]
+    P, out = P_post, []
+    for m in range(1, GAP_GAINS_TABULATED + 1):
+        P = F @ P @ F.T + Q
+        out.append(np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + r)[:, None]).T) if m > 1 else K1)
+    return out
 
 
 def _check_periods(periods) -> None:
