@@ -223,7 +223,7 @@ class UDPCell:
                 self.pacer.wait_tick()
                 self._absorb()
                 seq = self._reading.seq
-                if self._state.seq == seq:
+                if self._state.seq == seq and self.counts["torques_sent"]:  # (an armed server repeats state 0)
                     self.counts["fresh_waits"] += 1
                     end = time.perf_counter() + self.fresh_wait_s
                     while self._state.seq == seq and select.select([self.sock], [], [], max(0.0, end - time.perf_counter()))[0]:
@@ -331,15 +331,20 @@ class UDPCell:
         process's wake-up; aligned on a late one, the whole run keeps that
         phase, and a phase past the cycle's compute time makes every TORQUE
         miss its tick (seen: 2134 of 2273 plant periods held). Over `window_s`
-        the earliest arrival modulo the period is the grid (delays are >= 0);
-        the arrivals' spread is kept in `align_spread_s`.
+        the arrivals' phases modulo the period cluster just after the grid and
+        spread forward by their delays, so the grid is the phase that ends the
+        largest empty arc of the circle (`grid_phase`); the cluster's width is
+        kept in `align_spread_s`.
         """
         T = self.period_s
-        first, offsets = None, []
+        first, phases = None, []
         self._absorb()
-        end = time.monotonic() + 1.0 + window_s
-        while first is None or time.perf_counter() - first < window_s:
-            left = end - time.monotonic()
+        end = time.monotonic() + 1.0
+        while True:
+            now = time.perf_counter()
+            if first is not None and now - first >= window_s:
+                break
+            left = end - time.monotonic() if first is None else first + window_s - now
             if left <= 0:
                 if first is not None:
                     break  # the states stopped inside the window: align on those seen
@@ -349,6 +354,21 @@ class UDPCell:
                 arrival = time.perf_counter()
                 if self._absorb():
                     first = arrival if first is None else first
-                    offsets.append((arrival - first + 0.5 * T) % T - 0.5 * T)  # in [-T/2, T/2)
-        self.align_spread_s = max(offsets) - min(offsets)
-        return first + min(offsets)
+                    phases.append((arrival - first) % T)
+        phase, self.align_spread_s = grid_phase(phases, T)
+        return first + phase
+
+
+def grid_phase(phases, period: float) -> tuple[float, float]:
+    """(phase, spread) of arrival phases in [0, period): the start of their cluster on the circle.
+
+    Delays only make arrivals later, so the on-time ones sit at the start of
+    the cluster: the phase after the largest gap between consecutive phases
+    (around the circle), and the spread is the period minus that gap.
+    """
+    ph = sorted(phases)
+    if len(ph) == 1:
+        return ph[0], 0.0
+    gaps = [b - a for a, b in zip(ph, ph[1:])] + [ph[0] + period - ph[-1]]
+    i = max(range(len(gaps)), key=gaps.__getitem__)  # the largest gap ends at ph[i + 1] (circularly)
+    return ph[(i + 1) % len(ph)], period - gaps[i]
