@@ -32,6 +32,7 @@
 #include <cmath>
 #include <csetjmp>
 #include <cstdio>
+#include <cstring>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -251,10 +252,17 @@ class Substeps {
   // destructor lives here (longjmp), and nothing here throws.
   int guarded_period(bool reuse, int* contacts) {
     const int flags = m_->opt.disableflags;
+    // a call nested in a MuJoCo callback (none is set by this project) keeps the outer call's jump
+    // target and forwarding: both are saved here and put back on every exit
+    std::jmp_buf outer_jmp;
+    std::memcpy(outer_jmp, error_jmp, sizeof outer_jmp);
+    const mjfLogHandler outer_forward = forward_log;
     const mjfLogHandler prev = api_.set_tls_log(&on_log);
-    forward_log = prev != nullptr ? prev : api_.global_log();
+    if (prev != &on_log) forward_log = prev != nullptr ? prev : api_.global_log();
     if (setjmp(error_jmp) != 0) {
       api_.set_tls_log(prev);
+      std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
+      forward_log = outer_forward;
       return kMuJoCoFailed;
     }
     m_->opt.disableflags = flags | mjDSBL_SENSOR;  // no sensor stage inside the substeps (sim/cell.py)
@@ -262,6 +270,8 @@ class Substeps {
       if (!std::isfinite(d_->qpos[sq_])) {
         spring_message(d_->qpos[sq_]);
         api_.set_tls_log(prev);
+        std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
+        forward_log = outer_forward;
         return kSpringFailed;
       }
       apply_forces();
@@ -279,6 +289,8 @@ class Substeps {
     m_->opt.disableflags = flags;
     api_.forward(m_, d_);
     api_.set_tls_log(prev);
+    std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
+    forward_log = outer_forward;
     return 0;
   }
 
@@ -492,7 +504,7 @@ PYBIND11_MODULE(_plant, mod) {
   mod.doc() = "The physics substeps of one control period through MuJoCo's C API (native/plant.cpp).";
   mod.attr("MUJOCO_HEADER_VERSION") = mjVERSION_HEADER;
   static py::handle fatal = py::object(py::module_::import("mujoco").attr("FatalError")).release();  // kept for the process
-  py::register_exception_translator([](std::exception_ptr p) {
+  py::register_local_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const MuJoCoError& e) {

@@ -197,7 +197,7 @@ def test_the_spring_refuses_a_non_finite_deflection_as_the_python_table_does():
     table = cell._forces.spring.table
     for x in (1e300, 1e20, 0.0219, 0.05):  # past the stop (a huge u once overflowed the index cast)
         assert cell._substeps.spring(x) == table.force(x)
-    for x in (np.inf, np.nan):
+    for x in (np.inf, -np.inf, np.nan):  # -inf too: a diverged state, not a released spring
         for f in (cell._substeps.spring, table.force):
             with pytest.raises(ValueError, match="tool spring deflection x = .* is not finite"):
                 f(x)

@@ -409,6 +409,8 @@ class LogWriter:
     def _close_at_exit(self) -> None:
         try:
             self.close()
+            if self._thread is not None:  # a close interrupted in its join (Ctrl-C): let the queue drain
+                self._thread.join()
         except Exception as e:  # noqa: BLE001  at exit there is nobody left to raise to
             print(f"compliant: {e}", file=sys.stderr)
 
@@ -422,7 +424,11 @@ class LogWriter:
         try:  # the body's exception (a safety stop, Ctrl-C) stays the one raised
             self.close()
         except Exception as e:  # noqa: BLE001
-            exc.add_note(f"closing the log failed as well: {e}")
+            note = f"closing the log failed as well: {e}"
+            if hasattr(exc, "add_note"):  # Python >= 3.11
+                exc.add_note(note)
+            else:
+                print(f"compliant: {note}", file=sys.stderr)
         return False
 
 

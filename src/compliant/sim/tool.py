@@ -136,6 +136,8 @@ class SpringTable:
     def force(self, x: float) -> float:
         """Axial force [N] at deflection x [m] (0 for x <= 0; ValueError for a non-finite x)."""
         if x <= 0.0:
+            if x == -math.inf:
+                raise ValueError(f"tool spring deflection x = {x:g} m is not finite: the simulation diverged")
             return 0.0
         u = x / self.h
         if not u < self.n - 1:  # the clamp, and NaN / inf (which int() would refuse with a bare message)
