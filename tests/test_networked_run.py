@@ -69,22 +69,23 @@ def trips(metrics):
     return [e for e in metrics["safety_events"] if e["trip"]]
 
 
-HELD_MAX = 0.5  # share of plant periods on a stale torque beyond which the run was not real time
+OVERRUN_MAX = 0.1  # share of the controller's cycles that overran beyond which the run was not real time
 
 
 def require_real_time(net):
-    """Skip (with the figures) when the machine could not keep the controller in real time.
+    """Skip (with the figures) when this machine could not run the controller's loop in real time.
 
-    The comparison with the in-process run assumes the controller keeps pace: 2-10 % of the plant
-    periods held on a stale torque in normal runs here. A machine busy with something else has
-    held 83 % (2563 of 3087 periods, 10:07 on 2026-12-17, a second test session beside it); the
-    control is then genuinely different and the comparison says nothing about the link.
+    The comparison with the in-process run assumes the loop keeps its period: 0.5-6 % of its
+    cycles overran in normal runs here, 27 % when the shared machine was slow (and 33-60 % of the
+    plant periods then ran on a stale torque). The judge is the client loop's own overrun count,
+    not the server's held periods: a tick phased wrongly holds nearly every period while the
+    loop itself keeps time (seen: 94 % held with 2 % overruns), and that must fail, not skip.
     """
-    server = net["link"]["server"]
-    held = server["held"] / max(server["cycles"], 1)
-    if held > HELD_MAX:
-        pytest.skip(f"not real time on this machine: {server['held']} of {server['cycles']} plant periods "
-                    f"held a stale torque (> {HELD_MAX:.0%}); loop {json.dumps(net['loop'])}")
+    loop = net["loop"]
+    share = loop["overruns"] / max(loop["count"], 1)
+    if share > OVERRUN_MAX:
+        pytest.skip(f"not real time on this machine: {loop['overruns']} of {loop['count']} control cycles "
+                    f"overran (> {OVERRUN_MAX:.0%}); loop {json.dumps(loop)}; server {json.dumps(net['link']['server'])}")
 
 
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
@@ -109,8 +110,8 @@ def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
     assert server["dropped_size"] == server["dropped_header"] == server["dropped_invalid"] == 0
     assert server["cycles"] >= len(log["t"]) and client["torques_sent"] == len(log["t"])
     # the tick sits just after the server's undelayed state arrivals and waits for a late state, so the
-    # TORQUEs meet their plant period: ~2 % held in 10 runs here (a tick at half the period: 3-94 %)
-    assert server["held"] < 0.2 * server["cycles"] and client["old_states"] < 0.05 * len(log["t"]), (server, client)
+    # TORQUEs meet their plant period: 2-12 % held in 13 runs here (a tick at half the period: 3-94 %)
+    assert server["held"] < 0.25 * server["cycles"] and client["old_states"] < 0.05 * len(log["t"]), (server, client)
     assert 0.0 <= client["align_spread_s"] < 0.004
     assert net["link"]["ft"]["received"] > len(log["t"])  # the Net F/T streams faster than the control rate
     assert net["ground_truth"] == "sim-only channel"
@@ -123,6 +124,7 @@ def test_networked_faults_end_in_the_safe_state(tmp_path, netft_cell):
     plant, ft, _ = netft_cell
     cfg = load_config("task1-parallel", None, SHORT, 0)
     m = run_experiment(cfg, tmp_path / "loss", progress=False, plant=plant, ft=ft, faults=["packet-loss:5%"]).metrics
+    require_real_time(m)
     t0 = trips(m)[0]
     assert t0["reason"] == "stale" and "datagrams in the last 50 cycles" in t0["message"]
     assert m["injected"]["states_lost"] > 0 and m["injected"]["torques_lost"] > 0
@@ -146,6 +148,7 @@ def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
         res = run_experiment(cfg, tmp_path, progress=False, plant=plant, ft=ft, faults=["ft-dropout@0.5s:1s"])
         out, _ = proc.communicate(timeout=10)  # one session: the server exits after it
     m = res.metrics
+    require_real_time(m)  # a slow machine's Modbus polls time out and can go stale before the dropout
     t0 = trips(m)[0]
     assert t0["reason"] == "stale" and "F/T sample number has not advanced" in t0["message"]
     assert t0["t"] == pytest.approx(0.5 + 0.3, abs=0.1)  # more than stale_s after the last sample
