@@ -234,6 +234,12 @@ def test_a_gap_costs_a_lookup_not_a_riccati_solve(monkeypatch):
         raise AssertionError("solve_discrete_are called in the loop")
 
     monkeypatch.setattr(filters, "solve_discrete_are", no_solve)
-    for n in (1, 2, 17, 64, 65, 500):
+    for n in (1, 2, 17, 64, 65, 256):
         kv.step(np.zeros(6), n)
-    assert kv.gain_after(500) is kv.gain_after(filters.GAP_GAINS_TABULATED)  # beyond the table: its last gain
+    # beyond the table the prediction goes on from its last covariance: the exact gain (no solve either)
+    kv.step(np.zeros(6), 500)
+    monkeypatch.undo()
+    for j in (0, 5):
+        exact = filters.gap_gain(kv.F, kv.g, kv.process_std[j] ** 2, kv.R[j], 500)
+        assert np.allclose(kv.gain_after(500)[:, j], exact, rtol=1e-6)
+    assert kv.gain_after(500)[1, 0] < 0.2 * kv.gain_after(64)[1, 0]  # the velocity gain keeps falling with the gap

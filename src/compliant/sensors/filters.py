@@ -179,7 +179,7 @@ class KalmanVelocity:
             P = steady_covariance(F, g, self.process_std[j] ** 2, self.R[j])
             self.K[:, j] = P[:, 0] / (P[0, 0] + self.R[j])
             P_post[j] = P - np.outer(self.K[:, j], P[0])
-        self._gap_K = _gap_gains(F, g, self.process_std ** 2, self.R, P_post, self.K)
+        self._gap_K, self._gap_P = _gap_gains(F, g, self.process_std ** 2, self.R, P_post, self.K)
         self.x = np.zeros((k, n))  # rows: q, qd(, qdd)
         self.q, self.qd = self.x[0], self.x[1]
         self._nu = np.zeros(n)
@@ -228,11 +228,16 @@ class KalmanVelocity:
         """Gain (k, n) of a measurement `periods` sample periods after the last one (`gap_gain`).
 
         Tabulated at construction for gaps up to GAP_GAINS_TABULATED periods
-        (a lookup in the loop); a longer gap takes the longest's gain, a
-        simplification: by then the prediction is so uncertain that the gain
-        has nearly reached its limit (measured position taken almost as is).
+        (a lookup in the loop); a longer gap (a stall of over a second) goes
+        on predicting from the table's last covariance, one small product per
+        period of the gap, so its gain is exact too.
         """
-        return self._gap_K[min(periods, GAP_GAINS_TABULATED) - 1]
+        if periods <= GAP_GAINS_TABULATED:
+            return self._gap_K[periods - 1]
+        F, Q, P = self.F, self.process_std[:, None, None] ** 2 * np.outer(self.g, self.g)[None], self._gap_P
+        for _ in range(periods - GAP_GAINS_TABULATED):
+            P = F @ P @ F.T + Q
+        return np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + self.R)[:, None]).T)
 
     # ------------------------------------------------------------------ running
     def reset(self, q0, qd0=None) -> None:
@@ -365,17 +370,18 @@ def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
     return 10.0 ** (0.5 * (lo + hi))
 
 
-GAP_GAINS_TABULATED = 64  # gap lengths (periods) whose gains KalmanVelocity tabulates (256 ms at 250 Hz)
+GAP_GAINS_TABULATED = 256  # gap lengths (periods) whose gains KalmanVelocity tabulates (1 s at 250 Hz)
 
 
-def _gap_gains(F, g, s2, r, P_post, K1) -> list:
-    """Gains (k, n) after gaps of 1 .. GAP_GAINS_TABULATED periods, all joints at once (see `gap_gain`)."""
+def _gap_gains(F, g, s2, r, P_post, K1) -> tuple[list, np.ndarray]:
+    """Gains (k, n) after gaps of 1 .. GAP_GAINS_TABULATED periods, all joints at once (see `gap_gain`),
+    and the last predicted covariance (n, k, k), where longer gaps continue."""
     Q = s2[:, None, None] * np.outer(g, g)[None]
     P, out = P_post, []
     for m in range(1, GAP_GAINS_TABULATED + 1):
-        P = F @ P @ F.T + Q
+        P = F @ P @ F.T + Q  # per joint: F P_j F^T + Q_j (matmul broadcasts over the leading axis)
         out.append(np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + r)[:, None]).T) if m > 1 else K1)
-    return out
+    return out, P
 
 
 def _check_periods(periods) -> None:
