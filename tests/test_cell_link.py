@@ -466,17 +466,18 @@ def test_client_counts_lost_states_and_answers_the_state_it_used(cfg):
 
 
 def test_the_tick_grid_is_the_start_of_the_arrivals_cluster():
-    """Arrival phases modulo the period: delays spread them forward from the grid, also across the wrap."""
+    """Arrival phases modulo the period: the on-time crowd marks the grid, stragglers and the wrap do not move it."""
     from compliant.runtime.cell_client import grid_phase
 
     T = 0.004
-    on_time = [0.0] * 20 + [0.0001, 0.0003, 0.0008]
-    # the first arrival (phase origin) 2.4 ms late: the others sit at -2.4 ms = 1.6 ms modulo T
-    first_late = [0.0] + [(p - 0.0024) % T for p in on_time]
-    phase, spread = grid_phase(first_late, T)
-    assert phase == pytest.approx(0.0016) and spread == pytest.approx(0.0024)
-    # a cluster that straddles the wrap: 3.9 ms on time, delays carry some past 4 ms
-    wrap = [0.0039, 0.0039, 0.00395, 0.0000, 0.0002]
-    phase, spread = grid_phase(wrap, T)
+    on_time = [0.0] * 24 + [0.00005, 0.0001]
+    for late in (0.0021, 0.0025, 0.0033):  # one straggler, however late, does not outweigh the crowd
+        assert grid_phase(on_time + [late], T) == (pytest.approx(0.0), pytest.approx(late))
+    for first_late in (0.0015, 0.0024, 0.0025, 0.0035):  # the phase origin (first arrival) itself late
+        phases = [0.0] + [(p - first_late) % T for p in on_time]
+        phase, spread = grid_phase(phases, T)
+        assert phase == pytest.approx(T - first_late) and spread == pytest.approx(first_late)
+    # a crowd that straddles the wrap: 3.9 ms on time, delays carry some past 4 ms
+    phase, spread = grid_phase([0.0039, 0.0039, 0.00395, 0.0000, 0.0002], T)
     assert phase == pytest.approx(0.0039) and spread == pytest.approx(0.0003)
-    assert grid_phase([0.001], T) == (0.001, 0.0)
+    assert grid_phase([0.001], T) == (0.001, 0.0) and grid_phase([0.001, 0.001], T) == (0.001, 0.0)

@@ -331,10 +331,10 @@ class UDPCell:
         process's wake-up; aligned on a late one, the whole run keeps that
         phase, and a phase past the cycle's compute time makes every TORQUE
         miss its tick (seen: 2134 of 2273 plant periods held). Over `window_s`
-        the arrivals' phases modulo the period cluster just after the grid and
-        spread forward by their delays, so the grid is the phase that ends the
-        largest empty arc of the circle (`grid_phase`); the cluster's width is
-        kept in `align_spread_s`.
+        the arrivals' phases modulo the period crowd just after the grid and
+        straggle after it by their delays, so the grid is where the densest
+        arc of the circle starts (`grid_phase`); how far behind it the latest
+        arrival came is kept in `align_spread_s`.
         """
         T = self.period_s
         first, phases = None, []
@@ -359,16 +359,29 @@ class UDPCell:
         return first + phase
 
 
-def grid_phase(phases, period: float) -> tuple[float, float]:
-    """(phase, spread) of arrival phases in [0, period): the start of their cluster on the circle.
+def grid_phase(phases, period: float, arc: float | None = None) -> tuple[float, float]:
+    """(phase, spread) of arrival phases in [0, period): where the on-time arrivals sit on the circle.
 
-    Delays only make arrivals later, so the on-time ones sit at the start of
-    the cluster: the phase after the largest gap between consecutive phases
-    (around the circle), and the spread is the period minus that gap.
+    Delays only make arrivals later, so most arrivals crowd just after the
+    server's tick and the late ones straggle after it. The grid is the
+    earliest phase of the densest arc of width `arc` (default period / 8),
+    counted around the circle; among equally dense arcs, the one after the
+    largest empty stretch. `spread`: how far behind it the latest arrival came.
     """
     ph = sorted(phases)
-    if len(ph) == 1:
+    n = len(ph)
+    if n == 1:
         return ph[0], 0.0
-    gaps = [b - a for a, b in zip(ph, ph[1:])] + [ph[0] + period - ph[-1]]
-    i = max(range(len(gaps)), key=gaps.__getitem__)  # the largest gap ends at ph[i + 1] (circularly)
-    return ph[(i + 1) % len(ph)], period - gaps[i]
+    w = period / 8 if arc is None else arc
+    ext = ph + [p + period for p in ph]  # once around again, for arcs across the wrap
+    gap_before = [ph[0] + period - ph[-1]] + [b - a for a, b in zip(ph, ph[1:])]
+    best, best_key, j = 0, None, 0
+    for i in range(n):
+        j = max(j, i)
+        while j + 1 < i + n and ext[j + 1] <= ext[i] + w:
+            j += 1
+        key = (j - i + 1, gap_before[i])  # arrivals in the arc, then the empty stretch before it
+        if best_key is None or key > best_key:
+            best, best_key = i, key
+    grid = ph[best]
+    return grid, max((p - grid) % period for p in ph)
