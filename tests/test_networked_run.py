@@ -69,23 +69,27 @@ def trips(metrics):
     return [e for e in metrics["safety_events"] if e["trip"]]
 
 
-OVERRUN_MAX = 0.1  # share of the controller's cycles that overran beyond which the run was not real time
+LATE_P99_MAX_S = 0.002  # p99 of the loop's wake-up lateness beyond which the machine was not real time
 
 
 def require_real_time(net):
-    """Skip (with the figures) when this machine could not run the controller's loop in real time.
+    """Skip (with the figures) when this machine did not run the controller's loop on time.
 
-    The comparison with the in-process run assumes the loop keeps its period: 0.5-6 % of its
-    cycles overran in normal runs here, 27 % when the shared machine was slow (and 33-60 % of the
-    plant periods then ran on a stale torque). The judge is the client loop's own overrun count,
-    not the server's held periods: a tick phased wrongly holds nearly every period while the
-    loop itself keeps time (seen: 94 % held with 2 % overruns), and that must fail, not skip.
+    The judge is the loop's wake-up lateness: how late the OS woke it for its deadlines, which our
+    own compute does not move (a cycle that overruns skips the deadlines it missed). p99 was
+    0.6-1.8 ms in normal runs here and 4.4 ms when the shared machine was slow (27 % of the cycles
+    then overran and 33-60 % of the plant periods ran on a stale torque). Not judged on overruns
+    or held periods: a slow controller (a Riccati solve in the loop once stalled it 4-160 ms) or a
+    wrongly phased tick (94 % held with 2 % overruns) raises those on a quiet machine, and must fail.
     """
-    loop = net["loop"]
-    share = loop["overruns"] / max(loop["count"], 1)
-    if share > OVERRUN_MAX:
-        pytest.skip(f"not real time on this machine: {loop['overruns']} of {loop['count']} control cycles "
-                    f"overran (> {OVERRUN_MAX:.0%}); loop {json.dumps(loop)}; server {json.dumps(net['link']['server'])}")
+    loop = net.get("loop")
+    if not loop:
+        return  # the loop never ticked: nothing was timed, the test's own checks decide
+    p99 = loop["lateness_s"]["p99"]
+    if p99 > LATE_P99_MAX_S:
+        pytest.skip(f"not real time on this machine: the loop woke {p99 * 1e3:.1f} ms late at p99 "
+                    f"(> {LATE_P99_MAX_S * 1e3:.0f} ms); loop {json.dumps(loop)}; "
+                    f"server {json.dumps(net['link']['server'])}")
 
 
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):

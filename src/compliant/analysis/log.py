@@ -409,8 +409,11 @@ class LogWriter:
     def _close_at_exit(self) -> None:
         try:
             self.close()
-            if self._thread is not None:  # a close interrupted in its join (Ctrl-C): let the queue drain
+            if self._thread is not None:  # a close interrupted (Ctrl-C) before or in its join
+                self._jobs.put(None)  # (a second stop signal is harmless: the writer ends at the first)
                 self._thread.join()
+                self._thread = None
+                self._raise_writer_error(again=False)
         except Exception as e:  # noqa: BLE001  at exit there is nobody left to raise to
             print(f"compliant: {e}", file=sys.stderr)
 
