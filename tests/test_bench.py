@@ -200,6 +200,12 @@ def test_end_to_end_short_run_structure():
         steps = [h for h in cp["top_own"] if h["function"].endswith("compliant._plant.run>")]
         per_cycle = 1.0
     assert steps and steps[0]["calls_per_cycle"] == pytest.approx(per_cycle, rel=0.01)
+    from compliant.bench.report import _e2e_section
+
+    text = "\n".join(_e2e_section({"runs": [r], "targets_rtf": {"task2-parallel": 40.0}}))
+    if not substeps.WHY_NOT:  # the compiled period is MuJoCo alone: its cost bounds the factor
+        cap = 1e6 * run["control_period_s"] / cp["engine_us_per_call"]["plant_period"]
+        assert f"MuJoCo alone caps this run near {cap:.0f}x real time" in text
 
 
 def test_memory_child_reports_peaks():
