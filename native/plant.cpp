@@ -76,6 +76,15 @@ void on_log(const mjLogMessage* msg) {
   std::longjmp(error_jmp, 1);
 }
 
+// Back to the handler and the jump target that were in place before guarded_period (a nested call's
+// outer ones): on each of its exits.
+void restore_handler(SetLogFn set_tls_log, mjfLogHandler prev, const std::jmp_buf outer_jmp,
+                     mjfLogHandler outer_forward) {
+  set_tls_log(prev);
+  std::memcpy(error_jmp, outer_jmp, sizeof(std::jmp_buf));
+  forward_log = outer_forward;
+}
+
 // mujoco.FatalError, raised from MuJoCoError (registered in the module init)
 struct MuJoCoError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -260,18 +269,14 @@ class Substeps {
     const mjfLogHandler prev = api_.set_tls_log(&on_log);
     if (prev != &on_log) forward_log = prev != nullptr ? prev : api_.global_log();
     if (setjmp(error_jmp) != 0) {
-      api_.set_tls_log(prev);
-      std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
-      forward_log = outer_forward;
+      restore_handler(api_.set_tls_log, prev, outer_jmp, outer_forward);
       return kMuJoCoFailed;
     }
     m_->opt.disableflags = flags | mjDSBL_SENSOR;  // no sensor stage inside the substeps (sim/cell.py)
     for (int k = 0; k < n_; ++k) {
       if (!std::isfinite(d_->qpos[sq_])) {
         spring_message(d_->qpos[sq_]);
-        api_.set_tls_log(prev);
-        std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
-        forward_log = outer_forward;
+        restore_handler(api_.set_tls_log, prev, outer_jmp, outer_forward);
         return kSpringFailed;
       }
       apply_forces();
@@ -288,9 +293,7 @@ class Substeps {
     }
     m_->opt.disableflags = flags;
     api_.forward(m_, d_);
-    api_.set_tls_log(prev);
-    std::memcpy(error_jmp, outer_jmp, sizeof outer_jmp);
-    forward_log = outer_forward;
+    restore_handler(api_.set_tls_log, prev, outer_jmp, outer_forward);
     return 0;
   }
 

@@ -76,7 +76,7 @@ class UDPCell:
         self.fresh_wait_s = 0.5 * self.period_s if fresh_wait_s is None else float(fresh_wait_s)
         if not 0.0 <= self.fresh_wait_s < self.period_s:
             raise ConfigError(f"fresh_wait_s must lie in [0, period_s = {self.period_s}) s, got {fresh_wait_s!r}")
-        self.align_spread_s = None  # spread of the state arrivals `align` saw [s]
+        self.align_spread_s = None  # how far behind the grid the latest arrival `align` saw came [s]
         self.fingerprint, self.connect_timeout_s = int(fingerprint), float(connect_timeout_s)
         self._r2 = robot2 or rx160l()
         g = cell_config.geometry
