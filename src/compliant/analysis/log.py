@@ -399,20 +399,22 @@ class LogWriter:
             if self._error is None:
                 self._flush()
         finally:
-            if self._thread is not None:
-                self._jobs.put(None)
-                self._thread.join()
-                self._thread = None
-                atexit.unregister(self._close_at_exit)
+            self._stop_writer()
         self._raise_writer_error(again=False)
+
+    def _stop_writer(self) -> None:
+        """Let the writer thread write out its queue and end (a second stop signal is harmless)."""
+        if self._thread is not None:
+            self._jobs.put(None)
+            self._thread.join()
+            self._thread = None
+            atexit.unregister(self._close_at_exit)
 
     def _close_at_exit(self) -> None:
         try:
             self.close()
             if self._thread is not None:  # a close interrupted (Ctrl-C) before or in its join
-                self._jobs.put(None)  # (a second stop signal is harmless: the writer ends at the first)
-                self._thread.join()
-                self._thread = None
+                self._stop_writer()
                 self._raise_writer_error(again=False)
         except Exception as e:  # noqa: BLE001  at exit there is nobody left to raise to
             print(f"compliant: {e}", file=sys.stderr)

@@ -179,7 +179,8 @@ class KalmanVelocity:
             P = steady_covariance(F, g, self.process_std[j] ** 2, self.R[j])
             self.K[:, j] = P[:, 0] / (P[0, 0] + self.R[j])
             P_post[j] = P - np.outer(self.K[:, j], P[0])
-        self._gap_K, self._gap_P = _gap_gains(F, g, self.process_std ** 2, self.R, P_post, self.K)
+        self._gap_Q = self.process_std[:, None, None] ** 2 * np.outer(g, g)[None]  # (n, k, k)
+        self._gap_K, self._gap_P = _gap_gains(F, self._gap_Q, self.R, P_post, self.K)
         self.x = np.zeros((k, n))  # rows: q, qd(, qdd)
         self.q, self.qd = self.x[0], self.x[1]
         self._nu = np.zeros(n)
@@ -234,10 +235,10 @@ class KalmanVelocity:
         """
         if periods <= GAP_GAINS_TABULATED:
             return self._gap_K[periods - 1]
-        F, Q, P = self.F, self.process_std[:, None, None] ** 2 * np.outer(self.g, self.g)[None], self._gap_P
+        P = self._gap_P
         for _ in range(periods - GAP_GAINS_TABULATED):
-            P = F @ P @ F.T + Q
-        return np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + self.R)[:, None]).T)
+            P = self.F @ P @ self.F.T + self._gap_Q
+        return _stack_gain(P, self.R)
 
     # ------------------------------------------------------------------ running
     def reset(self, q0, qd0=None) -> None:
@@ -373,14 +374,18 @@ def _tracking_index(model: str, T: float, bandwidth_hz: float) -> float:
 GAP_GAINS_TABULATED = 256  # gap lengths (periods) whose gains KalmanVelocity tabulates (1 s at 250 Hz)
 
 
-def _gap_gains(F, g, s2, r, P_post, K1) -> tuple[list, np.ndarray]:
-    """Gains (k, n) after gaps of 1 .. GAP_GAINS_TABULATED periods, all joints at once (see `gap_gain`),
-    and the last predicted covariance (n, k, k), where longer gaps continue."""
-    Q = s2[:, None, None] * np.outer(g, g)[None]
+def _stack_gain(P, r) -> np.ndarray:
+    """Gains (k, n), C-contiguous, of predicted covariances P (n, k, k) for measurement variances r (n,)."""
+    return np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + r)[:, None]).T)
+
+
+def _gap_gains(F, Q, r, P_post, K1) -> tuple[list, np.ndarray]:
+    """Gains (k, n) after gaps of 1 .. GAP_GAINS_TABULATED periods, all joints at once (`gap_gain` is the
+    one-joint reference), and the last predicted covariance (n, k, k), where longer gaps continue."""
     P, out = P_post, []
     for m in range(1, GAP_GAINS_TABULATED + 1):
         P = F @ P @ F.T + Q  # per joint: F P_j F^T + Q_j (matmul broadcasts over the leading axis)
-        out.append(np.ascontiguousarray((P[:, :, 0] / (P[:, 0, 0] + r)[:, None]).T) if m > 1 else K1)
+        out.append(_stack_gain(P, r) if m > 1 else K1)
     return out, P
 
 
