@@ -73,7 +73,8 @@ def _extensions() -> list[Extension]:
             sources=["native/plant.cpp"],
             include_dirs=[pybind11.get_include(), mj_inc],
             define_macros=[("NDEBUG", None)],
-            extra_compile_args=flags,
+            extra_compile_args=flags + ["-pthread"],  # the period's worker thread (Substeps.start)
+            extra_link_args=["-pthread"],
             libraries=["dl"] if sys.platform.startswith("linux") else [],
             language="c++",
             optional=True,

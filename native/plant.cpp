@@ -22,15 +22,31 @@
 // into mujoco.FatalError by installing a thread-local log handler around each call that longjmps back
 // to them; `run` does the same (the private _mjPRIVATE_setTlsLogHandler the bindings use, looked up
 // like the rest), so an error in a substep raises mujoco.FatalError here too, as in the Python loop.
+//
+// The period on a second core: `start` hands the same period to a worker thread of this object and
+// returns at once; `finish` waits for it (without the GIL) and returns or raises what `run` would.
+// Between the two the caller's thread may run Python that does not touch this model or data (the
+// runner writes the period's log row meanwhile). The worker is started at the first `start`, spins
+// (yielding the core) for up to kIdleSpin after a period for the next one, then sleeps on a condition
+// variable; it is joined when the object goes. The arithmetic is the same code on another thread:
+// the results are bit for bit those of `run` (tests/test_plant_native.py).
 
 #include <dlfcn.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <csetjmp>
+#include <memory>
+#include <mutex>
+#include <thread>
 #include <cstdio>
 #include <cstring>
 #include <cstdint>
@@ -151,6 +167,43 @@ double np_interp(double x, const std::vector<double>& xp, const std::vector<doub
 
 constexpr int kMuJoCoFailed = 1, kSpringFailed = 2;  // Substeps::guarded_period's failures
 
+// The worker's hand-over (Substeps::start / finish). Polling first: a period is 0.1-0.4 ms of work,
+// and waking a sleeping thread costs tens of microseconds on a virtual machine; past these windows
+// the waiting side sleeps on the condition variable instead of burning the core.
+constexpr auto kIdleSpin = std::chrono::microseconds(2000);  // worker: wait for the next period
+constexpr auto kDoneSpin = std::chrono::microseconds(20000);  // caller: wait for the period to end
+
+// One period in flight between the caller and the worker: the job, its result, the hand-over.
+struct Handover {
+  std::mutex mu;
+  std::condition_variable cv;
+  enum State { kIdle, kJob, kDone, kStop };
+  std::atomic<int> state{kIdle};
+  bool reuse = false;  // the job
+  int contacts = 0, failed = 0;  // its result
+  std::string message;  // error_msg of the worker's thread, when failed
+
+  void put(int s) {  // under the mutex, so a waiter between its check and its sleep cannot miss it
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      state.store(s, std::memory_order_release);
+    }
+    cv.notify_all();
+  }
+  template <class Pred, class Dur>
+  void wait(Pred pred, Dur spin) {  // poll (yielding) for up to `spin`, then sleep until pred()
+    const auto until = std::chrono::steady_clock::now() + spin;
+    while (!pred()) {
+      if (std::chrono::steady_clock::now() > until) {
+        std::unique_lock<std::mutex> lk(mu);
+        cv.wait(lk, pred);
+        return;
+      }
+      std::this_thread::yield();
+    }
+  }
+};
+
 class Substeps {
  public:
   // model, data: the mujoco.MjModel and MjData (their _address is the C struct; both are kept referenced);
@@ -209,13 +262,61 @@ class Substeps {
     {
       py::gil_scoped_release nogil;  // MuJoCo's own arrays only: other Python threads may run meanwhile
       const int flags = m_->opt.disableflags;
-      failed = guarded_period(reuse, &contacts);
+      failed = timed_period(reuse, &contacts);
       m_->opt.disableflags = flags;  // on every path: an error may leave the sensor stage off
     }
     if (failed == kMuJoCoFailed) throw MuJoCoError(error_msg);
     if (failed == kSpringFailed) throw std::domain_error(error_msg);
     return contacts;
   }
+
+  // `run` on the worker thread (see the header comment): the period starts, this returns at once.
+  // Nothing may touch this model or data until `finish`.
+  void start(bool reuse) {
+    if (pending_) throw std::logic_error("Substeps.start: the period started before was not finished");
+    if (!worker_ || owner_ != getpid()) {
+      if (worker_) {  // a forked child: the thread is its parent's; leave it (and its lock) be
+        worker_.release();
+        sync_.release();
+      }
+      sync_ = std::make_unique<Handover>();
+      owner_ = getpid();
+      worker_ = std::make_unique<std::thread>(&Substeps::work, this);
+    }
+    sync_->reuse = reuse;
+    pending_ = true;
+    sync_->put(Handover::kJob);
+  }
+
+  // Waits for the period `start` began; returns its substeps in contact, or raises as `run` does.
+  int finish() {
+    if (!pending_) throw std::logic_error("Substeps.finish: no period was started");
+    Handover& h = *sync_;
+    {
+      py::gil_scoped_release nogil;  // other Python threads (the log writer) may run meanwhile
+      h.wait([&h] { return h.state.load(std::memory_order_acquire) == Handover::kDone; }, kDoneSpin);
+    }
+    pending_ = false;
+    h.state.store(Handover::kIdle, std::memory_order_relaxed);
+    if (h.failed == kMuJoCoFailed) throw MuJoCoError(h.message);
+    if (h.failed == kSpringFailed) throw std::domain_error(h.message);
+    return h.contacts;
+  }
+
+  bool pending() const { return pending_; }
+
+  ~Substeps() {
+    if (worker_ && owner_ == getpid()) {  // the GIL stays held: the worker never takes it
+      sync_->wait([this] { return sync_->state.load(std::memory_order_acquire) != Handover::kJob; }, kDoneSpin);
+      sync_->put(Handover::kStop);
+      worker_->join();
+    } else if (worker_) {
+      worker_.release();
+      sync_.release();
+    }
+  }
+  Substeps(const Substeps&) = delete;
+  Substeps& operator=(const Substeps&) = delete;
 
   // PlantForces.apply alone (for the tests): qfrc_applied from the current qpos, qvel.
   void apply() {
@@ -295,6 +396,41 @@ class Substeps {
     api_.forward(m_, d_);
     restore_handler(api_.set_tls_log, prev, outer_jmp, outer_forward);
     return 0;
+  }
+
+  // guarded_period, its wall time added to the periods' count and total (`timing`)
+  int timed_period(bool reuse, int* contacts) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const int failed = guarded_period(reuse, contacts);
+    period_ns_ += std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    ++periods_;
+    return failed;
+  }
+
+  // (periods run, their total wall time [s]) by run or the worker: MuJoCo's own cost of the periods
+  py::tuple timing() const {
+    if (pending_) throw std::logic_error("Substeps.timing: a period is in flight (call finish first)");
+    return py::make_tuple(periods_, 1e-9 * static_cast<double>(period_ns_));
+  }
+
+  // The worker thread: one period per kJob, with its own thread-local error handler (guarded_period).
+  void work() {
+    Handover& h = *sync_;
+    for (;;) {
+      h.wait([&h] {
+        const int st = h.state.load(std::memory_order_acquire);
+        return st == Handover::kJob || st == Handover::kStop;
+      }, kIdleSpin);
+      if (h.state.load(std::memory_order_acquire) == Handover::kStop) return;
+      int contacts = 0;
+      const int flags = m_->opt.disableflags;
+      const int failed = timed_period(h.reuse, &contacts);
+      m_->opt.disableflags = flags;  // as in run: an error may leave the sensor stage off
+      h.contacts = contacts;
+      h.failed = failed;
+      if (failed) h.message = error_msg;  // this thread's message
+      h.put(Handover::kDone);
+    }
   }
 
   static void spring_message(double x) {
@@ -455,6 +591,11 @@ class Substeps {
   bool quantize_ = true, sensors_ = false;
   int ft_ = 0;
   std::vector<double> bias_, std_, range_, res_, inv_res_;
+  std::unique_ptr<Handover> sync_;  // start / finish: the worker and its hand-over (made at the first start)
+  std::unique_ptr<std::thread> worker_;
+  pid_t owner_ = 0;  // the process that started the worker
+  bool pending_ = false;  // a period was started and not finished
+  long long periods_ = 0, period_ns_ = 0;  // timed_period's count and total
 
   static void read_only(py::array& a) {
     py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
@@ -525,6 +666,10 @@ PYBIND11_MODULE(_plant, mod) {
            py::arg("Ku"), py::arg("KTdF"), py::arg("U"), py::arg("G"), py::arg("spring_q"), py::arg("spring_v"),
            py::arg("spring_f"), py::arg("spring_h"), py::arg("substeps"))
       .def("run", &Substeps::run, py::arg("reuse"))
+      .def("start", &Substeps::start, py::arg("reuse"))
+      .def("finish", &Substeps::finish)
+      .def_property_readonly("pending", &Substeps::pending)
+      .def_property_readonly("timing", &Substeps::timing)
       .def("apply", &Substeps::apply)
       .def("spring", &Substeps::spring, py::arg("x"))
       .def("set_actuators", &Substeps::set_actuators, py::arg("a1"), py::arg("max1"), py::arg("a2"), py::arg("max2"),

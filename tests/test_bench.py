@@ -195,16 +195,18 @@ def test_end_to_end_short_run_structure():
         assert set(cp["engine_us_per_call"]) == {"mj_step", "mj_forward"}
         steps = [h for h in cp["top_own"] if h["function"].endswith(".mj_step>")]
         per_cycle = run["control_period_s"] / run["physics_dt_s"]
-    else:  # the compiled ones: one call per control period
-        assert set(cp["engine_us_per_call"]) >= {"plant_period"}
-        steps = [h for h in cp["top_own"] if h["function"].endswith("compliant._plant.run>")]
+        assert run["plant_period_us"] is None and r["plant_period_us"] is None
+    else:  # the compiled ones: one period per control cycle, started beside the log row, then waited for
+        steps = [h for h in cp["top_own"] if h["function"].endswith("compliant._plant.finish>")]
         per_cycle = 1.0
+        # timed on the physics thread: MuJoCo's share of a cycle, which the cycle's wall time includes
+        assert 0 < run["plant_period_us"] < run["wall_us_per_cycle"]
     assert steps and steps[0]["calls_per_cycle"] == pytest.approx(per_cycle, rel=0.01)
     from compliant.bench.report import _e2e_section
 
     text = "\n".join(_e2e_section({"runs": [r], "targets_rtf": {"task2-parallel": 40.0}}))
     if not substeps.WHY_NOT:  # the compiled period is MuJoCo alone: its cost bounds the factor
-        cap = 1e6 * run["control_period_s"] / cp["engine_us_per_call"]["plant_period"]
+        cap = 1e6 * run["control_period_s"] / r["plant_period_us"]
         assert f"MuJoCo alone caps this run near {cap:.0f}x real time" in text
 
 

@@ -8,6 +8,7 @@ there and readable.
 """
 
 import json
+import os
 import math
 
 import numpy as np
@@ -176,3 +177,25 @@ def test_readings_that_skip_or_repeat_plant_periods_are_not_read_as_speed(tmp_pa
     qd1 = np.array([q for _, q, _ in seen])
     qd2 = np.array([q for _, _, q in seen])
     assert np.abs(qd1 - v).max() < 0.01 * v and np.abs(qd2 - v).max() < 0.01 * v  # not 3x or 5x, not 0
+
+
+def test_the_log_row_written_beside_the_physics_is_the_serial_runs_row(tmp_path):
+    """With the compiled cell the runner writes each log row while the period's physics runs on a second
+    core (`Cell.step(during=...)`); the log is that of the serial order (row, then physics) bit for bit."""
+    from compliant.sim import substeps
+    from compliant.tasks.runner import Experiment, Progress
+
+    cfg = load_config("task2-parallel", None, ["identification.enabled=false", "task.max_time_s=10"], 0)
+    logs = {}
+    for overlap in (True, False):
+        ex = Experiment(cfg, tmp_path / str(overlap))
+        assert ex._overlap  # the in-process cell takes `during`
+        ex._overlap = overlap
+        ex.run(Progress(1.0, False, "t"))
+        logs[overlap] = read_log(tmp_path / str(overlap) / LOG_DIRNAME)
+    a, b = logs[True], logs[False]
+    assert list(a) == list(b) and len(a["t"]) > 500
+    assert not substeps.WHY_NOT or not os.environ.get("COMPLIANT_REQUIRE_NATIVE")
+    assert np.asarray(a["phase"]).max() >= 3  # into the circle: contact, stick-slip, the plate swinging
+    for k in a:
+        assert np.array_equal(np.asarray(a[k]), np.asarray(b[k]), equal_nan=True), k

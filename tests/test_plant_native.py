@@ -205,3 +205,90 @@ def test_the_spring_refuses_a_non_finite_deflection_as_the_python_table_does():
     cell.data.qpos[q] = np.nan
     with pytest.raises(ValueError, match="not finite"):
         cell.step()  # the compiled period checks before it writes a NaN force into qfrc_applied
+
+
+def pressing_run_during(cycles: int = 300, backend: str = "compiled"):
+    """pressing_run with a `during` callable each period; the calls it saw (thread, what it read)."""
+    cell = Cell(CellConfig(geometry=CellGeometry(standoff_m=0.004), backend=backend), seed=5)
+    cell.hold_robot2()
+    push = cell.robot1.jacob0(cell.read().q1, "tip")[:3].T @ np.array([0.0, 60.0, 0.0])
+    out, calls = [], []
+    for k in range(cycles):
+        q1 = cell.read().q1
+        cell.write(cell.static_torque(1, q1) + push * min(1.0, k / 100) + 5.0 * np.sin(0.05 * k))
+        r = cell.step(during=lambda: calls.append(cell._substeps.pending if cell._substeps is not None else None))
+        d = cell.data
+        out.append(np.r_[d.qpos, d.qvel, d.qfrc_applied, d.sensordata, r.wrench, d.ncon, d.time])
+    return np.array(out), cell, calls
+
+
+@needs_plant
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_a_period_run_beside_during_gives_the_same_states_bit_for_bit(backend):
+    fast, cell, calls = pressing_run_during(backend=backend)
+    ref, ref_cell = pressing_run("compiled")
+    assert fast[:, -2].max() > 0  # in contact
+    assert np.array_equal(fast, ref), np.abs(fast - ref).max()
+    assert all(np.array_equal(cell.counters[k], ref_cell.counters[k]) for k in ref_cell.counters)
+    # called once per period; with the compiled substeps while the period was in flight on the worker
+    assert calls == ([True] * 300 if backend == "compiled" else [None] * 300)
+    if backend == "compiled":
+        assert not cell._substeps.pending
+
+
+@needs_plant
+def test_an_error_in_during_still_ends_the_period_and_the_cell_steps_on():
+    cell = Cell(CellConfig(backend="compiled"))
+    t0 = cell.t
+
+    def boom():
+        raise KeyError("log full")
+
+    with pytest.raises(KeyError, match="log full"):
+        cell.step(during=boom)
+    assert not cell._substeps.pending and cell.t > t0  # the period was finished, not left in flight
+    t1 = cell.t
+    cell.step(during=lambda: None)
+    assert cell.t == pytest.approx(t1 + cell.config.control_period_s)
+
+
+@needs_plant
+def test_a_mujoco_error_on_the_physics_thread_raises_in_the_caller():
+    import mujoco  # noqa: PLC0415
+
+    cell = Cell(CellConfig(backend="compiled"))
+    flags = cell.model.opt.disableflags
+    cell.model.opt.integrator = 7  # mj_step calls mju_error on the worker thread
+    cell._integrate = None
+    seen = []
+    with pytest.raises(mujoco.FatalError, match="mj_step: invalid integrator"):
+        cell.step(during=lambda: seen.append(1))
+    assert seen == [1] and cell.model.opt.disableflags == flags
+    cell.model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    cell.step(during=lambda: None)  # the worker's handler was put back: it steps on
+    q = cell._forces.spring.q
+    cell.data.qpos[q] = np.nan
+    with pytest.raises(ValueError, match="not finite"):
+        cell.step(during=lambda: None)
+
+
+@needs_plant
+def test_start_and_finish_refuse_the_wrong_order_and_a_dropped_cell_joins_its_worker():
+    import gc
+    import threading
+
+    cell = Cell(CellConfig(backend="compiled"))
+    plant = cell._substeps
+    with pytest.raises(RuntimeError, match="no period was started"):
+        plant.finish()
+    n0 = threading.active_count()  # the C++ worker is no Python thread: count OS threads instead
+    plant.start(False)
+    with pytest.raises(RuntimeError, match="was not finished"):
+        plant.start(False)
+    assert plant.finish() == 0
+    tasks = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else None
+    del cell, plant
+    gc.collect()
+    if tasks is not None:
+        assert len(os.listdir("/proc/self/task")) == tasks - 1  # the worker was joined with its object
+    assert threading.active_count() == n0

@@ -12,6 +12,14 @@ F/T compensation), logging = compliant.analysis + the runner's `_log`,
 reference = compliant.trajectory + task phases, orchestration = the rest of
 compliant.tasks). Clean (unsampled) runs give the reported real-time
 factor; the sampled run's own factor is reported beside it.
+
+The in-process cell runs each period's physics on a second core while the
+runner writes the log row (`Cell.step(during=...)`), so the shares are of
+the main thread's wall time: "logging" is the row, mostly hidden behind the
+physics, and "physics" is the wait for the physics thread beyond it.
+`plant_period_us` is MuJoCo's own time per period as the compiled period
+measures it on its thread (mean over the run, median over the clean runs):
+1e6 * control period / it is the real-time factor MuJoCo alone allows.
 """
 
 from __future__ import annotations
@@ -53,6 +61,8 @@ def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = N
                 profile.disable()
         else:
             m = ex.run(prog)
+        sub = getattr(ex.cell, "_substeps", None)  # the compiled period times itself (native/plant.cpp)
+        periods, period_s = sub.timing if sub is not None else (0, 0.0)
     T = cfg["control.period_s"]
     cycles = int(round(m["sim_time_s"] / T))
     return {
@@ -64,6 +74,8 @@ def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = N
         "control_period_s": T,
         "physics_dt_s": cfg["control.physics_dt_s"],
         "wall_us_per_cycle": 1e6 * m["wall_time_s"] / cycles if cycles else None,
+        # MuJoCo's own time per period (substeps + control-instant forward, on the physics thread)
+        "plant_period_us": 1e6 * period_s / periods if periods else None,
     }
 
 
@@ -85,6 +97,7 @@ def bench_experiment(name: str, clean_runs: int = 1, overrides=(), seed: int = 0
         "rtf_runs": [r["real_time_factor"] for r in basis],
         "rtf_from": f"median of {len(clean)} unsampled runs" if clean else "the sampled run (no clean run)",
         "wall_us_per_cycle": wall,
+        "plant_period_us": _median_or_none(r["plant_period_us"] for r in basis),
         "sampled_run": sampled,
         "sampler_slowdown": (rtf / sampled["real_time_factor"] - 1.0) if clean and sampled["real_time_factor"] else None,
         "profile": prof,
@@ -97,6 +110,11 @@ def bench_experiment(name: str, clean_runs: int = 1, overrides=(), seed: int = 0
         r = run_once(name, overrides, seed, profile=p)
         out["cprofile"] = cprofile_summary(p, r["cycles"])
     return out
+
+
+def _median_or_none(values):
+    v = [x for x in values if x is not None]
+    return statistics.median(v) if v else None
 
 
 def run(quick: bool = True, experiments=EXPERIMENTS, overrides=(), progress=None) -> dict:

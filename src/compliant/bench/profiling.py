@@ -190,6 +190,6 @@ def cprofile_summary(prof: cProfile.Profile, cycles: int, top: int = 20) -> dict
             "cycles": cycles, "top_own": rows[:top], "engine_us_per_call": engine}
 
 
-# name -> how cProfile names the C call: MuJoCo's Python functions, or the compiled substeps
-# (compliant._plant: a whole control period, every substep and the control instant's mj_forward)
-ENGINE_CALLS = {"mj_step": ".mj_step>", "mj_forward": ".mj_forward>", "plant_period": "compliant._plant.run>"}
+# name -> how cProfile names the C call: MuJoCo's Python functions (the compiled period, which runs on
+# its own thread, times itself: bench.end_to_end `plant_period_us`)
+ENGINE_CALLS = {"mj_step": ".mj_step>", "mj_forward": ".mj_forward>"}

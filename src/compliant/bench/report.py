@@ -94,6 +94,11 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
         lines.append(f"    {run['sim_time_s']:.1f} s simulated, {run['cycles']} control cycles, "
                      f"{run['wall_us_per_cycle']:.0f} us wall per cycle (40x real time needs "
                      f"{1e6 * run['control_period_s'] / 40:.0f} us)")
+        period_us = run.get("plant_period_us")
+        if period_us:  # the compiled period is MuJoCo's substeps and forward pass, no Python
+            lines.append(f"    MuJoCo alone caps this run near {1e6 * run['control_period_s'] / period_us:.0f}x real time "
+                         f"on this host ({period_us:.0f} us of MuJoCo per {1e3 * run['control_period_s']:.0f} ms period, "
+                         f"timed on the physics thread)")
         p = run["profile"]
         lines.append(f"    shares ({p['samples_loop']} samples in the loop; {p['method']}):")
         for cat, sh in p["shares"].items():
@@ -110,11 +115,6 @@ def _e2e_section(sec: dict, top: int = 10) -> list[str]:
             eng = ", ".join(f"{k} {v:.1f} us" for k, v in cp.get("engine_us_per_call", {}).items())
             if eng:
                 lines.append(f"    MuJoCo per call inside the run (cProfile): {eng}")
-            period_us = cp.get("engine_us_per_call", {}).get("plant_period")
-            if period_us:  # the compiled period is MuJoCo's substeps and forward pass, no Python
-                lines.append(f"    MuJoCo alone caps this run near {1e6 * run['control_period_s'] / period_us:.0f}x real time "
-                             f"on this host ({period_us:.0f} us of compliant._plant.run per "
-                             f"{1e3 * run['control_period_s']:.0f} ms period)")
             lines.append(f"    cProfile, top own time ({cp['method']}):")
             for h in cp["top_own"][:top]:
                 cpc = _f(h["calls_per_cycle"], "{:.2f}")

@@ -338,8 +338,16 @@ class Cell:
         X_F_pad = np.linalg.inv(self.robot2.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
         return g.plate.body_from_back().moved(X_F_pad)
 
-    def step(self) -> Reading:
-        """Advance one control period (n physics steps, torques held); return the new reading."""
+    def step(self, during=None) -> Reading:
+        """Advance one control period (n physics steps, torques held); return the new reading.
+
+        during: a callable with no arguments, called once while the period's physics runs: with the
+        compiled substeps they run on a second core (`_plant.Substeps.start`), so the caller's own
+        work of the period (the runner's log row) costs no wall time beside them. It must not touch
+        this cell (its MjData is being stepped): read what it needs before the call. Without the
+        compiled substeps it is called first, then the physics runs. The new reading is the same
+        either way (bit for bit).
+        """
         m, d = self.model, self.data
         if self._hold is not None and not self._tau2_written:
             tau2 = self._hold(self._reading.q2)
@@ -347,9 +355,17 @@ class Cell:
         # the state the last mj_forward saw: its position and velocity stages still hold for the
         # first substep (only ctrl and qfrc_applied are new since)
         reuse = self._fwd_time == d.time and self._integrate is not None
-        if self._substeps is not None:
+        if self._substeps is not None and during is not None:
+            self._substeps.start(reuse)  # the loop below, in C, on the physics thread
+            try:
+                during()
+            finally:
+                contacts = self._substeps.finish()  # raises what run would (mujoco.FatalError, ValueError)
+        elif self._substeps is not None:
             contacts = self._substeps.run(reuse)  # the loop below, in C (sim/substeps.py)
         else:
+            if during is not None:
+                during()
             contacts = self._python_substeps(m, d, reuse)
         self._fwd_time = d.time
         cnt = self.counters

@@ -7,7 +7,7 @@
     task phases                 -> x_d, v_d, a_d, f_d, S
     controller (bumpless)       -> tau1, through the safety supervisor
     robot 2 joint controller    -> tau2
-    cell.write(tau1, tau2); cell.step(); log.append(row)
+    cell.write(tau1, tau2); cell.step(during=log.append(row))   (the row beside the physics)
 
 The run directory gets `config.toml`, `log/` (Parquet parts), `metrics.json`,
 `identification.json` and the figures.
@@ -15,6 +15,7 @@ The run directory gets `config.toml`, `log/` (Parquet parts), `metrics.json`,
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import sys
@@ -107,6 +108,8 @@ class Experiment:
         self.ident = None
         self.q2_traj = None
         self.out_dir = out_dir
+        # a plant whose step takes `during` (sim.cell.Cell) runs the log row beside the period's physics
+        self._overlap = "during" in inspect.signature(self.cell.step).parameters
         self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"],
                              background=True)  # parts encoded and written by a second thread (analysis.log)
         self.f_e = np.zeros(6)
@@ -203,11 +206,18 @@ class Experiment:
         tau2 = self._robot2(reading, t)
         self.tau1 = tau1
         self.cell.write(tau1, tau2)
-        self._log(reading, t, phase, tr)
-        self.cell.step()
+        # the plant's ground truth at t, read before the period's physics moves it
+        f_contact = self.cell.contact()[0]
+        X_WP = self.cell.plate_pose()  # None where there is no ground truth (hardware): logged as NaN
+        if self._overlap:  # the log row is written while the physics runs (on a second core in the cell)
+            self.cell.step(during=lambda: self._log(reading, t, phase, tr, f_contact, X_WP))
+        else:
+            self._log(reading, t, phase, tr, f_contact, X_WP)
+            self.cell.step()
         return t + self.T
 
-    def _log(self, reading, t, phase, tr) -> None:
+    def _log(self, reading, t, phase, tr, f_contact, X_WP) -> None:
+        """The log row of the cycle at t; f_contact, X_WP: the plant's truth at t (`Cell.contact`, `Cell.plate_pose`)."""
         T = self.terms
         eul = rot_to_euler(T.R, "XYZ", check=False)
         if tr is None:
@@ -218,8 +228,7 @@ class Experiment:
         if center is not None:
             e_pos = math.hypot(T.p[0] - center[0], T.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
-        np.negative(self.cell.contact()[0], out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
-        X_WP = self.cell.plate_pose()  # None where there is no ground truth (hardware): logged as NaN
+        np.negative(f_contact, out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3], "XYZ", check=False)) if X_WP is not None else (_NAN3, _NAN3)
         self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
             t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, T.p, eul_ref, eul, self.f_e, f_true,
