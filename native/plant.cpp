@@ -36,6 +36,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <pthread.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -170,8 +172,14 @@ constexpr int kMuJoCoFailed = 1, kSpringFailed = 2;  // Substeps::guarded_period
 // The worker's hand-over (Substeps::start / finish). Polling first: a period is 0.1-0.4 ms of work,
 // and waking a sleeping thread costs tens of microseconds on a virtual machine; past these windows
 // the waiting side sleeps on the condition variable instead of burning the core.
-constexpr auto kIdleSpin = std::chrono::microseconds(2000);  // worker: wait for the next period
-constexpr auto kDoneSpin = std::chrono::microseconds(20000);  // caller: wait for the period to end
+#ifndef COMPLIANT_IDLE_SPIN_US
+#define COMPLIANT_IDLE_SPIN_US 2000
+#endif
+#ifndef COMPLIANT_DONE_SPIN_US
+#define COMPLIANT_DONE_SPIN_US 20000
+#endif
+constexpr auto kIdleSpin = std::chrono::microseconds(COMPLIANT_IDLE_SPIN_US);  // worker: wait for the next period
+constexpr auto kDoneSpin = std::chrono::microseconds(COMPLIANT_DONE_SPIN_US);  // caller: wait for the period to end
 
 // One period in flight between the caller and the worker: the job, its result, the hand-over.
 struct Handover {
@@ -257,6 +265,7 @@ class Substeps {
   // One control period. reuse: the state is the one the last mj_forward saw (Cell._fwd_time == d.time).
   // Returns the number of substeps that ended with a contact (d.ncon > 0), as Cell.step counts them.
   int run(bool reuse) {
+    idle("run");
     int contacts = 0;
     int failed;
     {
@@ -281,7 +290,16 @@ class Substeps {
       }
       sync_ = std::make_unique<Handover>();
       owner_ = getpid();
-      worker_ = std::make_unique<std::thread>(&Substeps::work, this);
+      sigset_t all, old;  // the worker inherits a full mask: signals go to the Python threads
+      sigfillset(&all);
+      pthread_sigmask(SIG_SETMASK, &all, &old);
+      try {
+        worker_ = std::make_unique<std::thread>(&Substeps::work, this);
+      } catch (...) {
+        pthread_sigmask(SIG_SETMASK, &old, nullptr);
+        throw;
+      }
+      pthread_sigmask(SIG_SETMASK, &old, nullptr);
     }
     sync_->reuse = reuse;
     pending_ = true;
@@ -291,6 +309,10 @@ class Substeps {
   // Waits for the period `start` began; returns its substeps in contact, or raises as `run` does.
   int finish() {
     if (!pending_) throw std::logic_error("Substeps.finish: no period was started");
+    if (owner_ != getpid()) {  // forked with a period in flight: the worker that had it is the parent's
+      pending_ = false;
+      throw std::logic_error("Substeps.finish: the period was started in the parent process of this fork");
+    }
     Handover& h = *sync_;
     {
       py::gil_scoped_release nogil;  // other Python threads (the log writer) may run meanwhile
@@ -305,9 +327,21 @@ class Substeps {
 
   bool pending() const { return pending_; }
 
+  // Refuses a call that would touch the model or data while the worker steps them.
+  void idle(const char* what) const {
+    if (pending_)
+      throw std::logic_error(std::string("Substeps.") + what + ": a period is in flight on the physics thread (call finish first)");
+  }
+
   ~Substeps() {
-    if (worker_ && owner_ == getpid()) {  // the GIL stays held: the worker never takes it
-      sync_->wait([this] { return sync_->state.load(std::memory_order_acquire) != Handover::kJob; }, kDoneSpin);
+    if (worker_ && owner_ == getpid()) {
+      auto ended = [this] { return sync_->state.load(std::memory_order_acquire) != Handover::kJob; };
+      if (!ended() && PyGILState_Check()) {  // a period in flight may call a Python MuJoCo callback (mjcb_*,
+        py::gil_scoped_release nogil;          // a Python warning handler): it needs the GIL to end
+        sync_->wait(ended, kDoneSpin);
+      } else {
+        sync_->wait(ended, kDoneSpin);
+      }
       sync_->put(Handover::kStop);
       worker_->join();
     } else if (worker_) {
@@ -320,6 +354,7 @@ class Substeps {
 
   // PlantForces.apply alone (for the tests): qfrc_applied from the current qpos, qvel.
   void apply() {
+    idle("apply");
     if (!std::isfinite(d_->qpos[sq_])) {
       spring_message(d_->qpos[sq_]);
       throw std::domain_error(error_msg);
@@ -409,7 +444,7 @@ class Substeps {
 
   // (periods run, their total wall time [s]) by run or the worker: MuJoCo's own cost of the periods
   py::tuple timing() const {
-    if (pending_) throw std::logic_error("Substeps.timing: a period is in flight (call finish first)");
+    idle("timing");
     return py::make_tuple(periods_, 1e-9 * static_cast<double>(period_ns_));
   }
 
@@ -452,6 +487,7 @@ class Substeps {
   // and the last contact's position (p_W); returns whether they touch. mj_contactForce gives the force
   // on geom[1] from geom[0] in the contact frame (rows of `frame` are its axes in W).
   bool contact(int ball, int plate, py::array_t<double, py::array::c_style> f_W, py::array_t<double, py::array::c_style> p_W) {
+    idle("contact");
     if (f_W.size() != 3 || p_W.size() != 3) throw std::invalid_argument("f_W and p_W must hold 3 values");
     double* f = f_W.mutable_data();
     double* p = p_W.mutable_data();
@@ -478,6 +514,7 @@ class Substeps {
   // limits: clip to +-tau_max (CellConfig.torque_limits); sat1, sat2: the int64 saturation counters.
   void set_actuators(std::vector<int> a1, std::vector<double> max1, std::vector<int> a2, std::vector<double> max2,
                      bool limits, py::array sat1, py::array sat2) {
+    idle("set_actuators");
     for (const py::array* c : {&sat1, &sat2})  // counted in place: the caller's own arrays, never a converted copy
       if (!c->dtype().is(py::dtype::of<std::int64_t>()) || c->ndim() != 1 || !c->writeable() ||
           !(c->flags() & py::array::c_style))
@@ -498,6 +535,7 @@ class Substeps {
   // anything else (tau2 given without robot 2, other types, non-finite values): the Python path then
   // takes the call and raises its errors.
   bool write(py::handle tau1, py::handle tau2) {
+    idle("write");
     const double* t1 = torque(tau1, a1_.size());
     const double* t2 = tau2.is_none() ? nullptr : torque(tau2, a2_.size());
     if ((!tau1.is_none() && !t1) || (!tau2.is_none() && (!t2 || a2_.empty()))) return false;
@@ -512,6 +550,7 @@ class Substeps {
   void set_sensors(std::vector<int> q1, std::vector<double> res1, std::vector<int> q2, std::vector<double> res2,
                    bool quantize, int ft, std::vector<double> bias, std::vector<double> noise_std,
                    std::vector<double> range, std::vector<double> res) {
+    idle("set_sensors");
     if (q1.size() != res1.size() || q2.size() != res2.size() || bias.size() != 6 || noise_std.size() != 6 ||
         range.size() != 6 || res.size() != 6)
       throw std::invalid_argument("sensor addresses and parameters have the wrong sizes");
@@ -536,6 +575,7 @@ class Substeps {
   // operations in the same order. noise: the sample's 6 standard normal draws (FTSensor.noise_row), or
   // None without noise. Returns (q1, q2 or None, wrench, raw counts, status), read-only arrays.
   py::tuple sample(py::handle noise) {
+    idle("sample");
     if (!sensors_) throw std::runtime_error("set_sensors was not called");
     const double* nz = nullptr;
     py::array noise_arr;

@@ -237,19 +237,60 @@ def test_a_period_run_beside_during_gives_the_same_states_bit_for_bit(backend):
 
 
 @needs_plant
-def test_an_error_in_during_still_ends_the_period_and_the_cell_steps_on():
+@pytest.mark.parametrize("exc", [KeyError("log full"), KeyboardInterrupt()], ids=["error", "interrupt"])
+def test_an_exception_in_during_ends_the_period_as_the_python_cell_does(exc):
+    """A raising `during` (a bug, Ctrl-C) still ends the period and takes its reading: both backends alike."""
+    after = {}
+    for backend in ("compiled", "python"):
+        cell = Cell(CellConfig(backend=backend), seed=1)
+        cell.step()
+
+        def boom():
+            raise exc
+
+        with pytest.raises(type(exc)):
+            cell.step(during=boom)
+        assert cell._substeps is None or not cell._substeps.pending  # not left in flight
+        r = cell.read()
+        after[backend] = (cell.t, r.t, r.seq, cell.counters["control_steps"], cell._fwd_time == cell.t, r.q1.copy())
+        cell.step(during=lambda: None)  # and it steps on
+        assert cell.read().seq == r.seq + 1
+    a, b = after["compiled"], after["python"]
+    assert a[:5] == b[:5] and a[1] == a[0] and a[3] == 2 and a[4]
+    assert np.array_equal(a[5], b[5])
+
+
+@needs_plant
+def test_reading_the_cell_inside_during_is_refused_and_the_period_still_ends():
     cell = Cell(CellConfig(backend="compiled"))
-    t0 = cell.t
+    for read in (cell.contact, cell.plate_pose, cell.truth, lambda: cell._substeps.run(False),
+                 lambda: cell._substeps.sample(None), lambda: cell._substeps.write(np.zeros(6), None)):
+        t0 = cell.t
+        with pytest.raises(RuntimeError, match="in flight on the physics thread"):
+            cell.step(during=read)
+        assert cell.t > t0 and not cell._substeps.pending
+    cell.contact(), cell.plate_pose(), cell.truth()  # between periods: fine
 
-    def boom():
-        raise KeyError("log full")
 
-    with pytest.raises(KeyError, match="log full"):
-        cell.step(during=boom)
-    assert not cell._substeps.pending and cell.t > t0  # the period was finished, not left in flight
-    t1 = cell.t
-    cell.step(during=lambda: None)
-    assert cell.t == pytest.approx(t1 + cell.config.control_period_s)
+@needs_plant
+def test_a_cell_dropped_with_a_period_in_flight_under_a_python_callback_does_not_hang():
+    """The worker may need the GIL (a Python mjcb_* callback): the destructor waits without holding it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gc, mujoco\n"
+        "from compliant.sim import Cell, CellConfig\n"
+        "calls = []\n"
+        "cell = Cell(CellConfig(backend='compiled'))\n"
+        "mujoco.set_mjcb_control(lambda m, d: calls.append(1))\n"
+        "cell._substeps.start(False)\n"
+        "del cell; gc.collect()\n"
+        "mujoco.set_mjcb_control(None)\n"
+        "print('joined', len(calls) > 0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "joined True" in out.stdout, out.stderr[-2000:]
 
 
 @needs_plant

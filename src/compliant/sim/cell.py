@@ -218,6 +218,8 @@ class Cell:
         """Rest at q1, q2 [rad] (default: the homes of `config.geometry`), zero velocity, plate pad at equilibrium."""
         m, d = self.model, self.data
         q1 = self.home_q1 if q1 is None else self.robot1.check_q(q1, "q1")
+        if self._substeps is not None and self._substeps.pending:  # a step interrupted before its end
+            self._substeps.finish()  # (a signal inside its finally): let the period end, then reset
         mujoco.mj_resetData(m, d)
         d.qpos[self._q1] = q1
         if self.robot2 is not None:
@@ -346,27 +348,35 @@ class Cell:
         work of the period (the runner's log row) costs no wall time beside them. It must not touch
         this cell (its MjData is being stepped): read what it needs before the call. Without the
         compiled substeps it is called first, then the physics runs. The new reading is the same
-        either way (bit for bit).
+        either way (bit for bit). If `during` raises, the period still runs to its end and the cell
+        takes its reading (with either backend); then the exception propagates.
         """
         m, d = self.model, self.data
+        sub = self._substeps
         if self._hold is not None and not self._tau2_written:
             tau2 = self._hold(self._reading.q2)
             self._ctrl[self._s_a2] = self._clip(tau2, self._tau_max2, self._tau_max2_l, "tau2_saturated")
         # the state the last mj_forward saw: its position and velocity stages still hold for the
         # first substep (only ctrl and qfrc_applied are new since)
         reuse = self._fwd_time == d.time and self._integrate is not None
-        if self._substeps is not None and during is not None:
-            self._substeps.start(reuse)  # the loop below, in C, on the physics thread
-            try:
-                during()
-            finally:
-                contacts = self._substeps.finish()  # raises what run would (mujoco.FatalError, ValueError)
-        elif self._substeps is not None:
-            contacts = self._substeps.run(reuse)  # the loop below, in C (sim/substeps.py)
-        else:
+        try:
             if during is not None:
+                if sub is not None:
+                    sub.start(reuse)  # the loop below, in C, on the physics thread
                 during()
-            contacts = self._python_substeps(m, d, reuse)
+        finally:  # inside the try a signal may land anywhere: the period ends here whatever happened
+            if sub is None:
+                contacts = self._python_substeps(m, d, reuse)
+            elif sub.pending:
+                contacts = sub.finish()  # raises what run would (mujoco.FatalError, ValueError)
+            else:
+                contacts = sub.run(reuse)  # the loop below, in C (sim/substeps.py)
+            self._after_period(contacts)
+        return self._reading
+
+    def _after_period(self, contacts: int) -> None:
+        """Cell.step's bookkeeping once the period's physics has run: counters and the new reading."""
+        d = self.data
         self._fwd_time = d.time
         cnt = self.counters
         cnt["physics_steps"] += self.n_substeps
@@ -377,7 +387,6 @@ class Cell:
         self._reading = r = self._sample()
         if r.status:
             cnt["ft_saturated"] += 1
-        return r
 
     def _python_substeps(self, m, d, reuse: bool) -> int:
         """The n physics substeps of a control period and the control instant's mj_forward; substeps in contact."""
@@ -449,6 +458,7 @@ class Cell:
     def contact(self) -> tuple[np.ndarray, np.ndarray | None, bool]:
         """Ground truth: force of the plate on the ball (3,) in W [N], contact point (or None), touching."""
         m, d = self.model, self.data
+        self._idle("contact")
         f_W, p_W, touching = np.zeros(3), None, False
         n = d.ncon
         if n == 0:
@@ -476,14 +486,22 @@ class Cell:
         i = self._site_plate
         if i is None:
             return None
+        self._idle("plate_pose")
         X_WP = np.empty((4, 4))
         X_WP[:3, :3] = self._site_xmat[i].reshape(3, 3)
         X_WP[:3, 3] = self._site_xpos[i]
         X_WP[3] = (0.0, 0.0, 0.0, 1.0)
         return X_WP
 
+    def _idle(self, what: str) -> None:
+        """Refuse to read MjData while a period runs on the physics thread (`step(during=...)`)."""
+        if self._substeps is not None and self._substeps.pending:
+            raise RuntimeError(f"Cell.{what}: a period is in flight on the physics thread; "
+                               f"read the cell before step(during=...), not inside `during`")
+
     def truth(self) -> Truth:
         m, d = self.model, self.data
+        self._idle("truth")
         f_W, p_W, touching = self.contact()
         x = float(d.qpos[self._q_spring])
         X_WE = np.eye(4)

@@ -34,7 +34,9 @@ except ImportError as e:  # built as an optional extension: no compiler, no exte
     WHY_NOT = f"compliant._plant is not built ({e}); reinstall with a C++17 compiler to get it"
 else:
     WHY_NOT = ""
-    if _plant.MUJOCO_HEADER_VERSION != mujoco.mj_version():
+    if not hasattr(_plant.Substeps, "start"):  # a build from before the physics thread (the runner needs it)
+        WHY_NOT = "compliant._plant is an older build (no Substeps.start); reinstall compliant to rebuild it"
+    elif _plant.MUJOCO_HEADER_VERSION != mujoco.mj_version():
         WHY_NOT = (f"compliant._plant was built against MuJoCo {_plant.MUJOCO_HEADER_VERSION}, "
                    f"{mujoco.mj_version()} is installed; reinstall compliant to rebuild it")
 
