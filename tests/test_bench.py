@@ -6,6 +6,7 @@ import json
 import math
 from collections import Counter
 
+import numpy as np
 import pytest
 
 from compliant import bench
@@ -30,15 +31,43 @@ def test_time_call_prepares_every_call_and_orders_statistics():
     assert set(t.as_dict()) == TIMING_KEYS
 
 
-def test_run_cases_ratio_is_median_over_floor_and_floor_must_come_first():
+def test_run_cases_ratio_is_paired_and_floor_must_come_first():
     cases = [timing.Case("floor", lambda: None, role="floor"),
              timing.Case("api", lambda: sum(range(50)), floor="floor")]
     rows = timing.run_cases(cases, timing.TINY)
     assert [r["name"] for r in rows] == ["floor", "api"]
-    assert rows[0]["x_floor"] is None
-    assert rows[1]["x_floor"] == pytest.approx(rows[1]["median_us"] / rows[0]["median_us"])
+    assert rows[0]["x_floor"] is None and rows[0]["x_floor_sequential"] is None
+    assert rows[1]["x_floor_sequential"] == pytest.approx(rows[1]["median_us"] / rows[0]["median_us"])
+    pairs = rows[1]["x_floor_pairs"]
+    assert len(pairs) == max(1, timing.TINY.min_blocks) and rows[1]["x_floor"] == pytest.approx(np.median(pairs))
     with pytest.raises(ConfigError, match="floor 'missing'"):
         timing.run_cases([timing.Case("api", lambda: None, floor="missing")], timing.TINY)
+
+
+def test_paired_ratio_alternates_floor_and_row_blocks_and_cancels_a_speed_drift():
+    """A host that slows down between the floor's row and the subject's (simulated: every call after a
+    switch costs 3x) moves the sequential ratio by 3x; the paired one sees both under the same speed."""
+    import time
+
+    slow = {"on": False}
+
+    def spin(us):
+        t_end = time.perf_counter_ns() + int(us * 1000 * (3 if slow["on"] else 1))
+        while time.perf_counter_ns() < t_end:
+            pass
+
+    order = []
+    s = timing.Settings(warmup_s=0.0, warmup_min=2, block=20, min_blocks=4, stable_blocks=1, tol=1.0,
+                        max_samples=40, budget_s=0.5)
+    floor = timing.time_call(lambda: spin(20), None, s)
+    slow["on"] = True
+    row = timing.time_call(lambda: spin(30), None, s)
+    assert row.median_us / floor.median_us > 3.5  # the sequential ratio: 4.5 with the drift, not 1.5
+    r = timing.paired_ratio(lambda: (order.append("row"), spin(30)), None,
+                            lambda: (order.append("floor"), spin(20)), None, s)
+    assert r["ratio"] == pytest.approx(1.5, rel=0.2) and len(r["pair_ratios"]) == 4
+    timed = order[2 * s.warmup_min:]  # after the interleaved warm-up: blocks of 20, floor first
+    assert timed[:20] == ["floor"] * 20 and timed[20:40] == ["row"] * 20 and timed[40:60] == ["floor"] * 20
 
 
 def test_machine_info_names_versions_load_and_clock():

@@ -51,7 +51,7 @@ def _f(x, fmt="{:.2f}", none="-"):
 def _timed_section(title: str, sec: dict, show_targets: bool = False) -> list[str]:
     rows = sec["rows"]
     w = max(len(r["name"]) for r in rows) + 2
-    lines = [title, f"  {'call':<{w}}{'median us':>10}{'p99 us':>10}{'n':>7}{'x floor':>9}  floor / verdict"]
+    lines = [title, f"  {'call':<{w}}{'median us':>10}{'p99 us':>10}{'n':>7}{'x floor':>9}{'(seq.)':>8}  floor / verdict"]
     for r in rows:
         tag = ""
         if r["role"] == "floor":
@@ -66,7 +66,10 @@ def _timed_section(title: str, sec: dict, show_targets: bool = False) -> list[st
         unstable = "" if r["stable"] else " (median not settled)"
         name = ("  " if r["role"] == "part" else "") + r["name"]
         lines.append(f"  {name:<{w}}{r['median_us']:>10.2f}{r['p99_us']:>10.2f}{r['n']:>7d}"
-                     f"{_f(r['x_floor'], '{:.2f}'):>9}  {tag}{unstable}")
+                     f"{_f(r['x_floor'], '{:.2f}'):>9}{_f(r.get('x_floor_sequential'), '{:.2f}'):>8}  {tag}{unstable}")
+    if any(r.get("x_floor") is not None for r in rows):
+        lines.append("  x floor: paired, floor and row blocks alternating (bench.timing.paired_ratio); "
+                     "(seq.): this row's median / the floor row's")
     return lines
 
 

@@ -13,6 +13,15 @@ median of the last block medians, a measure of how settled the median is.
 Timer overhead (two back-to-back clock reads, a few tens of ns) is *not*
 subtracted; it is reported in `machine_info()['clock_overhead_ns']`.
 
+Ratios to a floor (`x_floor`) are measured paired: blocks of the floor and
+of the row alternate (`paired_ratio`), and the ratio is the median over the
+pairs of (row's block median / floor's block median). Timing the floor once
+at the start and the row seconds later compares two different machines
+when the host's speed drifts: on the shared 2-core VMs here the same call
+ran 1.8x slower from one second to the next, enough to flip a 1.5x verdict
+either way. The sequential ratio (`x_floor_sequential`, the two rows'
+medians) is reported beside it.
+
 On a shared machine the 99th percentile includes preemptions by other
 processes; the load average is part of the output for that reason.
 """
@@ -137,6 +146,46 @@ def time_call(fn, prepare=None, settings: Settings = QUICK) -> Timing:
                   int(t.size), len(medians), float(spread), bool(stable))
 
 
+def paired_ratio(fn, prepare, floor_fn, floor_prepare, settings: Settings = QUICK) -> dict:
+    """Median over `pairs` of (median of a block of `fn` / median of the block of `floor_fn` before it).
+
+    Blocks of `settings.block` calls (each after its untimed prepare, as in `time_call`), alternating
+    floor then row, `pairs` = settings.min_blocks of each; both warmed up first. Returns the ratio, the
+    per-pair ratios and their relative spread.
+    """
+    s = settings
+    prep = _noop if prepare is None else prepare
+    fprep = _noop if floor_prepare is None else floor_prepare
+    ns = time.perf_counter_ns
+
+    def block(f, pr, k, i0):
+        buf = np.empty(k)
+        for j in range(k):
+            pr(i0 + j)
+            t0 = ns()
+            f()
+            buf[j] = ns() - t0
+        return float(np.median(buf))
+
+    for i in range(s.warmup_min):
+        fprep(i)
+        floor_fn()
+        prep(i)
+        fn()
+    ratios = []
+    gc.collect()
+    gc.disable()
+    try:
+        for k in range(max(1, s.min_blocks)):
+            f = block(floor_fn, fprep, s.block, k * s.block)
+            r = block(fn, prep, s.block, k * s.block)
+            ratios.append(r / f if f > 0 else float("nan"))
+    finally:
+        gc.enable()
+    mid = statistics.median(ratios)
+    return {"ratio": mid, "pair_ratios": ratios, "spread": (max(ratios) - min(ratios)) / mid if mid > 0 else 0.0}
+
+
 def time_wall(fn, repeats: int) -> dict:
     """Wall time [s] of `fn()` over `repeats` runs (gc collected before, off during): best, median, all."""
     times = []
@@ -235,19 +284,30 @@ class Case:
 
 
 def run_cases(cases: list[Case], settings: Settings, progress=None) -> list[dict]:
-    """Time every case in order; rows carry the timing, the floor's name and median ratio to it."""
+    """Time every case in order; rows carry the timing, the floor's name and the ratio to it.
+
+    x_floor: the paired ratio (`paired_ratio`, the module doc); x_floor_sequential: this row's median
+    over the floor row's median.
+    """
     rows: list[dict] = []
     by_name: dict[str, dict] = {}
+    cases_by_name: dict[str, Case] = {}
     for c in cases:
         if progress is not None:
             progress(c.name)
         t = time_call(c.fn, c.prepare, settings)
-        row = {"name": c.name, "role": c.role, "floor": c.floor, "note": c.note, **t.as_dict(), "x_floor": None}
+        row = {"name": c.name, "role": c.role, "floor": c.floor, "note": c.note, **t.as_dict(), "x_floor": None,
+               "x_floor_sequential": None, "x_floor_pairs": None}
         if c.floor is not None:
             if c.floor not in by_name:
                 raise ConfigError(f"bench case {c.name!r}: its floor {c.floor!r} must be listed (timed) before it")
             f = by_name[c.floor]["median_us"]
-            row["x_floor"] = t.median_us / f if f > 0 else None
+            row["x_floor_sequential"] = t.median_us / f if f > 0 else None
+            fc = cases_by_name[c.floor]
+            pr = paired_ratio(c.fn, c.prepare, fc.fn, fc.prepare, settings)
+            row["x_floor"] = pr["ratio"] if pr["ratio"] == pr["ratio"] else None  # NaN: a zero-time floor
+            row["x_floor_pairs"] = pr["pair_ratios"]
         by_name[c.name] = row
+        cases_by_name[c.name] = c
         rows.append(row)
     return rows
