@@ -28,7 +28,7 @@ def _calls(sec: dict, steps: bool = False) -> list[str]:
             row.append(" / ".join("n/a" if v is None else ("PASS" if v else "MISS")
                                   for v in (t["x_floor"], t["median_us"], t["p99_us"])))
         rows.append(row)
-    head = ["call", "median us", "p99 us", "floor", "floor us", "x floor"]
+    head = ["call", "median us", "p99 us", "floor", "floor us", "x floor (paired)"]
     return _table(head + (["x floor / median / p99"] if steps else []), rows)
 
 
