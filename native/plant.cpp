@@ -38,6 +38,7 @@
 
 #include <pthread.h>
 #include <signal.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -187,6 +188,7 @@ struct Handover {
   std::condition_variable cv;
   enum State { kIdle, kJob, kDone, kStop };
   std::atomic<int> state{kIdle};
+  std::atomic<long> tid{0};  // the worker's kernel thread id, once it runs (Substeps.worker_tid)
   bool reuse = false;  // the job
   int contacts = 0, failed = 0;  // its result
   std::string message;  // error_msg of the worker's thread, when failed
@@ -327,6 +329,13 @@ class Substeps {
 
   bool pending() const { return pending_; }
 
+  // The worker's kernel thread id (0 before the first start; the tests watch it go)
+  long worker_tid() const {
+    if (!worker_ || owner_ != getpid()) return 0;
+    while (sync_->tid.load(std::memory_order_acquire) == 0) std::this_thread::yield();  // set as it starts
+    return sync_->tid.load(std::memory_order_acquire);
+  }
+
   // Refuses a call that would touch the model or data while the worker steps them.
   void idle(const char* what) const {
     if (pending_)
@@ -451,6 +460,8 @@ class Substeps {
   // The worker thread: one period per kJob, with its own thread-local error handler (guarded_period).
   void work() {
     Handover& h = *sync_;
+    h.tid.store(static_cast<long>(syscall(SYS_gettid)), std::memory_order_release);
+    pthread_setname_np(pthread_self(), "compliant-phys");  // as `top -H` and /proc show it
     for (;;) {
       h.wait([&h] {
         const int st = h.state.load(std::memory_order_acquire);
@@ -710,6 +721,7 @@ PYBIND11_MODULE(_plant, mod) {
       .def("finish", &Substeps::finish)
       .def_property_readonly("pending", &Substeps::pending)
       .def_property_readonly("timing", &Substeps::timing)
+      .def_property_readonly("worker_tid", &Substeps::worker_tid)
       .def("apply", &Substeps::apply)
       .def("spring", &Substeps::spring, py::arg("x"))
       .def("set_actuators", &Substeps::set_actuators, py::arg("a1"), py::arg("max1"), py::arg("a2"), py::arg("max2"),

@@ -322,14 +322,19 @@ def test_start_and_finish_refuse_the_wrong_order_and_a_dropped_cell_joins_its_wo
     plant = cell._substeps
     with pytest.raises(RuntimeError, match="no period was started"):
         plant.finish()
-    n0 = threading.active_count()  # the C++ worker is no Python thread: count OS threads instead
+    n0 = threading.active_count()  # the C++ worker is no Python thread
+    assert plant.worker_tid == 0  # started at the first start, not before
     plant.start(False)
     with pytest.raises(RuntimeError, match="was not finished"):
         plant.start(False)
     assert plant.finish() == 0
-    tasks = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else None
+    tid = plant.worker_tid
+    assert tid > 0 and threading.active_count() == n0
+    task = f"/proc/self/task/{tid}"
+    if os.path.isdir("/proc/self/task"):
+        assert os.path.isdir(task)
+        with open(f"{task}/comm") as f:
+            assert f.read().strip() == "compliant-phys"
     del cell, plant
     gc.collect()
-    if tasks is not None:
-        assert len(os.listdir("/proc/self/task")) == tasks - 1  # the worker was joined with its object
-    assert threading.active_count() == n0
+    assert not os.path.exists(task)  # the worker was joined with its object
