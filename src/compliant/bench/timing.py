@@ -17,8 +17,8 @@ Ratios to a floor (`x_floor`) are measured paired: blocks of the floor and
 of the row alternate (`paired_ratio`), and the ratio is the median over the
 pairs of (row's block median / floor's block median). Timing the floor once
 at the start and the row seconds later compares two different machines
-when the host's speed drifts: on the shared 2-core VMs here the same call
-ran 1.8x slower from one second to the next, enough to flip a 1.5x verdict
+when the host's speed drifts: on the shared 2-core VMs here the same work
+took 2.2x longer from one second to the next, enough to flip a 1.5x verdict
 either way. The sequential ratio (`x_floor_sequential`, the two rows'
 medians) is reported beside it.
 

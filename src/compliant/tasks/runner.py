@@ -7,7 +7,7 @@
     task phases                 -> x_d, v_d, a_d, f_d, S
     controller (bumpless)       -> tau1, through the safety supervisor
     robot 2 joint controller    -> tau2
-    cell.write(tau1, tau2); cell.step(during=log.append(row))   (the row beside the physics)
+    cell.write(tau1, tau2); cell.step(during=lambda: log.append(row))   (the row beside the physics)
 
 The run directory gets `config.toml`, `log/` (Parquet parts), `metrics.json`,
 `identification.json` and the figures.
