@@ -272,9 +272,7 @@ class Substeps {
     int failed;
     {
       py::gil_scoped_release nogil;  // MuJoCo's own arrays only: other Python threads may run meanwhile
-      const int flags = m_->opt.disableflags;
       failed = timed_period(reuse, &contacts);
-      m_->opt.disableflags = flags;  // on every path: an error may leave the sensor stage off
     }
     if (failed == kMuJoCoFailed) throw MuJoCoError(error_msg);
     if (failed == kSpringFailed) throw std::domain_error(error_msg);
@@ -442,10 +440,13 @@ class Substeps {
     return 0;
   }
 
-  // guarded_period, its wall time added to the periods' count and total (`timing`)
+  // guarded_period, its wall time added to the periods' count and total (`timing`), the disable flags
+  // put back on every path (an error may leave the sensor stage off); run and the worker call this
   int timed_period(bool reuse, int* contacts) {
+    const int flags = m_->opt.disableflags;
     const auto t0 = std::chrono::steady_clock::now();
     const int failed = guarded_period(reuse, contacts);
+    m_->opt.disableflags = flags;
     period_ns_ += std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
     ++periods_;
     return failed;
@@ -469,9 +470,7 @@ class Substeps {
       }, kIdleSpin);
       if (h.state.load(std::memory_order_acquire) == Handover::kStop) return;
       int contacts = 0;
-      const int flags = m_->opt.disableflags;
       const int failed = timed_period(h.reuse, &contacts);
-      m_->opt.disableflags = flags;  // as in run: an error may leave the sensor stage off
       h.contacts = contacts;
       h.failed = failed;
       if (failed) h.message = error_msg;  // this thread's message

@@ -24,8 +24,8 @@ next; C calls are charged correctly to the line that made them.
 Attribution of a sample: if a frame of `CONTEXT_CATEGORIES` is on the stack
 (the runner's `_log`, the row it writes while the period's physics runs on
 the cell's second thread; the ground truth it logs is read just before, in
-`compliant.sim`, so it counts as physics) its category wins; otherwise walk the stack from the innermost frame
-outwards and take the first frame whose module is in `CATEGORIES` (helpers such as
+`compliant.sim`, so it counts as physics) its category wins; otherwise walk
+the stack from the innermost frame outwards and take the first frame whose module is in `CATEGORIES` (helpers such as
 NumPy, SciPy, `compliant._check`, `compliant.spatial`, `compliant.dynamics`,
 `compliant.robots` are charged to their caller). Samples with no frame of
 the run loop (`Experiment.task` / `Experiment.identification`) on the stack
