@@ -274,8 +274,7 @@ class Substeps {
       py::gil_scoped_release nogil;  // MuJoCo's own arrays only: other Python threads may run meanwhile
       failed = timed_period(reuse, &contacts);
     }
-    if (failed == kMuJoCoFailed) throw MuJoCoError(error_msg);
-    if (failed == kSpringFailed) throw std::domain_error(error_msg);
+    raise_failure(failed, error_msg);
     return contacts;
   }
 
@@ -284,10 +283,7 @@ class Substeps {
   void start(bool reuse) {
     if (pending_) throw std::logic_error("Substeps.start: the period started before was not finished");
     if (!worker_ || owner_ != getpid()) {
-      if (worker_) {  // a forked child: the thread is its parent's; leave it (and its lock) be
-        worker_.release();
-        sync_.release();
-      }
+      if (worker_) abandon_worker();  // a forked child
       sync_ = std::make_unique<Handover>();
       owner_ = getpid();
       sigset_t all, old;  // the worker inherits a full mask: signals go to the Python threads
@@ -320,8 +316,7 @@ class Substeps {
     }
     pending_ = false;
     h.state.store(Handover::kIdle, std::memory_order_relaxed);
-    if (h.failed == kMuJoCoFailed) throw MuJoCoError(h.message);
-    if (h.failed == kSpringFailed) throw std::domain_error(h.message);
+    raise_failure(h.failed, h.message.c_str());
     return h.contacts;
   }
 
@@ -352,8 +347,7 @@ class Substeps {
       sync_->put(Handover::kStop);
       worker_->join();
     } else if (worker_) {
-      worker_.release();
-      sync_.release();
+      abandon_worker();
     }
   }
   Substeps(const Substeps&) = delete;
@@ -362,10 +356,7 @@ class Substeps {
   // PlantForces.apply alone (for the tests): qfrc_applied from the current qpos, qvel.
   void apply() {
     idle("apply");
-    if (!std::isfinite(d_->qpos[sq_])) {
-      spring_message(d_->qpos[sq_]);
-      throw std::domain_error(error_msg);
-    }
+    check_deflection(d_->qpos[sq_]);
     apply_forces();
   }
 
@@ -392,10 +383,7 @@ class Substeps {
 
   // SpringTable.force (a non-finite deflection raises ValueError, as there)
   double spring(double x) const {
-    if (!std::isfinite(x)) {
-      spring_message(x);
-      throw std::domain_error(error_msg);
-    }
+    check_deflection(x);
     return spring_force(x);
   }
 
@@ -478,6 +466,26 @@ class Substeps {
     }
   }
 
+  static void check_deflection(double x) {  // ValueError for a non-finite deflection
+    if (!std::isfinite(x)) {
+      spring_message(x);
+      throw std::domain_error(error_msg);
+    }
+  }
+
+  // mujoco.FatalError or ValueError for a failed period (guarded_period's code, its message)
+  static void raise_failure(int failed, const char* message) {
+    if (failed == kMuJoCoFailed) throw MuJoCoError(message);
+    if (failed == kSpringFailed) throw std::domain_error(message);
+  }
+
+  // In a forked child the worker and its hand-over are the parent's (the lock may be held there):
+  // let go of them without touching either.
+  void abandon_worker() {
+    worker_.release();
+    sync_.release();
+  }
+
   static void spring_message(double x) {
     std::snprintf(error_msg, sizeof error_msg, "tool spring deflection x = %g m is not finite: the simulation diverged", x);
   }
@@ -487,8 +495,7 @@ class Substeps {
     const double u = x / sh_;
     const long n = static_cast<long>(sf_.size());
     if (!(u < static_cast<double>(n - 1))) return sf_[n - 1];  // before the cast: a huge u does not fit a long
-    const long i = static_cast<long>(u);
-    if (i >= n - 1) return sf_[n - 1];
+    const long i = static_cast<long>(u);  // <= n - 2
     const double f0 = sf_[i];
     return f0 + (u - static_cast<double>(i)) * (sf_[i + 1] - f0);
   }

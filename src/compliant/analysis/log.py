@@ -269,10 +269,7 @@ class LogWriter:
 
     def append(self, row: dict) -> None:
         """Buffer one row: `row[name]` is a scalar or a length-k vector for every group."""
-        if self.closed:
-            raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
-        if self._error is not None:  # the writer failed: no row is taken after that (every append says so)
-            self._raise_writer_error()
+        self._check_open()
         i = self._n
         if len(row) != len(self._vec):
             self._key_error(row)
@@ -301,10 +298,7 @@ class LogWriter:
         assignment still rejects a vector that does not fit). Same buffers,
         flushes and files as `append`.
         """
-        if self.closed:
-            raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
-        if self._error is not None:  # the writer failed: no row is taken after that (every append says so)
-            self._raise_writer_error()
+        self._check_open()
         if len(values) != len(self._setters):
             raise ShapeError(f"log row needs {len(self._setters)} values (columns {list(self._vec)}), got {len(values)}")
         i = self._n
@@ -313,6 +307,13 @@ class LogWriter:
         self._n = i + 1
         if self._n == self.flush_every:
             self.flush()
+
+    def _check_open(self) -> None:
+        """Refuse a row once the log is closed or its writer failed (every append says so)."""
+        if self.closed:
+            raise ConfigError(f"log {self.path} is closed; open a new LogWriter to append")
+        if self._error is not None:
+            self._raise_writer_error()
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -501,8 +501,7 @@ class Cell:
 
     def truth(self) -> Truth:
         m, d = self.model, self.data
-        self._idle("truth")
-        f_W, p_W, touching = self.contact()
+        f_W, p_W, touching = self.contact()  # refuses first while a period is in flight (_idle)
         x = float(d.qpos[self._q_spring])
         X_WE = np.eye(4)
         X_WE[:3, :3] = d.site_xmat[self._site_tip].reshape(3, 3)

@@ -144,9 +144,7 @@ class SpringTable:
             if not math.isfinite(x):
                 raise ValueError(f"tool spring deflection x = {x:g} m is not finite: the simulation diverged")
             return self._fmax
-        i = int(u)
-        if i >= self.n - 1:
-            return self._fmax
+        i = int(u)  # <= n - 2 after the clamp above
         f0 = self._f[i]
         return f0 + (u - i) * (self._f[i + 1] - f0)
 
