@@ -190,8 +190,11 @@ class Robot:
                 np.array(model.effortLimit, float),
                 np.full(n, 1e-5),
             )
+        # the URDF's own link inertials, in each joint's frame, before the tool is added to the last one
+        links = tuple(LinkInertial(float(I.mass), np.array(I.lever, float), np.array(I.inertia, float))
+                      for I in list(model.inertias)[1:])
         _append_tool(model, model.njoints - 1, tool)
-        return cls(name or model.name, model, limits, np.eye(4) if X_WB is None else X_WB, tool, sensor_mount_rad, None, None, armature)
+        return cls(name or model.name, model, limits, np.eye(4) if X_WB is None else X_WB, tool, sensor_mount_rad, None, links, armature)
 
     def add_payload(self, mass: float, com_F, inertia_com) -> None:
         """Add a payload rigidly held by the last link (mass [kg], COM [m] and inertia about it in the flange frame)."""
