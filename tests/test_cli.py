@@ -28,7 +28,7 @@ def test_experiments_lists_all_six_and_the_pairs(capsys):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["run", "task3"], "unknown experiment 'task3'"),
+        (["run", "task3"], "unknown scenario 'task3'"),
         (["run", "task2", "--set", "task.forcen=1"], "unknown configuration key 'task.forcen'"),
         (["run", "task2", "--set", "task.force_n=500"], "task.force_n = '500' is invalid; valid: a number in [5, 80] N"),
         (["run", "task2", "--set", "task.contact_threshold_n=15", "--set", "task.force_n=10"], "must be at least task.contact_threshold_n"),

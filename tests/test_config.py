@@ -42,7 +42,7 @@ def test_thesis_gains_in_the_files():
 def test_pairs_and_unknown_names():
     assert resolve("task2") == PAIRS["task2"]
     assert resolve("task1-hybrid") == ("task1-hybrid",)
-    with pytest.raises(ConfigError, match="unknown experiment 'task3'.*valid: task1-hybrid"):
+    with pytest.raises(ConfigError, match="unknown scenario 'task3'.*valid: task1-hybrid"):
         resolve("task3")
 
 

@@ -11,20 +11,29 @@ from ..analysis.export import export
 from ..analysis.report import THESIS_RESULTS
 from ..errors import ConfigError
 from ..tasks import compare, runner
-from ..tasks.experiments import ALL, list_experiments, load_config, resolve
+from ..tasks.experiments import ALL, list_experiments, load_config, resolve, run_name
 from ..tasks.plant_rig import PlantRig
 from ..tasks.schema import reference
 from ..tasks.setup import cell_config
 from ..tasks.summary import side_by_side
+from ..tasks.template import scenario_template
 from . import serve_cell
 from .outdirs import check_compare_dir, check_export_out, check_out_dir, check_out_file, make_out_dir
 
 
 def cmd_experiments(args) -> int:
     for name, desc in list_experiments():
-        print(f"{name:16s} {desc}")
-    print("task1            = task1-hybrid + task1-parallel, side by side with the thesis")
-    print("task2            = task2-hybrid + task2-parallel, side by side with the thesis")
+        kind = "thesis" if name in ALL else "ours  "
+        print(f"{name:24s} {kind} {desc}")
+    print(f"{'task1':24s} pair   task1-hybrid + task1-parallel, side by side with the thesis")
+    print(f"{'task2':24s} pair   task2-hybrid + task2-parallel, side by side with the thesis")
+    print("or a scenario file: compliant run mine.toml (start one with `compliant scenario new --from NAME`)")
+    return 0
+
+
+def cmd_scenario(args) -> int:
+    text = scenario_template(args.source, args.name)  # args.scenario_cmd == "new", the only action
+    sys.stdout.write(text)
     return 0
 
 
@@ -51,6 +60,7 @@ def cmd_run(args) -> int:
     for cfg in cfgs:
         cfg.setdefault("seed", 0)  # the run's config.toml records the seed it ran with
     overwrite = getattr(args, "overwrite", False)
+    names = [run_name(n, cfg) for n, cfg in zip(names, cfgs)]  # a file runs under its experiment.name or stem
     outs = [_out_dir(args.out, name, len(names) > 1) for name in names]
     for cfg, out in zip(cfgs, outs):
         cell_config(cfg)  # the cell's own checks (sim.config), which the runner would meet first
@@ -108,6 +118,8 @@ def cmd_bench(args) -> int:
 
 COMMANDS = {
     "experiments": cmd_experiments,
+    "scenarios": cmd_experiments,
+    "scenario": cmd_scenario,
     "config-reference": cmd_config_reference,
     "run": cmd_run,
     "serve-cell": cmd_serve_cell,

@@ -1,8 +1,15 @@
-"""The built-in experiments: readable TOML files shipped with the package."""
+"""The built-in scenarios: readable TOML files shipped with the package, and the user's own.
+
+A scenario is one TOML file of the configuration schema (`schema.py`): the six
+thesis experiments are six of them (`scenarios/task1-hybrid.toml`, ...); a user
+writes their own from a template (`scenario_template`, `compliant scenario new
+--from NAME`) and runs it by path (`compliant run mine.toml`).
+"""
 
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from ..config import load_toml, parse_set
@@ -11,28 +18,61 @@ from .schema import SCHEMA
 
 # `compliant run task1` / `task2` run the thesis's pair of schemes side by side.
 PAIRS = {"task1": ("task1-hybrid", "task1-parallel"), "task2": ("task2-hybrid", "task2-parallel")}
-ALL = ("task1-hybrid", "task1-parallel", "task2-hybrid", "task2-parallel", "task2-z2", "task2-z3")
+ALL = ("task1-hybrid", "task1-parallel", "task2-hybrid", "task2-parallel", "task2-z2", "task2-z3")  # the thesis's six
+
+
+def _folder():
+    return resources.files("compliant.tasks") / "scenarios"
+
+
+def builtin_names() -> tuple[str, ...]:
+    """Every built-in scenario: the thesis's six first, then ours in name order."""
+    ours = sorted(p.name[:-5] for p in _folder().iterdir() if p.name.endswith(".toml") and p.name[:-5] not in ALL)
+    return ALL + tuple(ours)
+
+
+def is_scenario_file(name: str) -> bool:
+    """`name` names a file (ends in .toml or holds a path separator) rather than a built-in."""
+    return name.endswith(".toml") or "/" in name or "\\" in name
 
 
 def experiment_path(name: str):
-    p = resources.files("compliant.tasks") / "experiments" / f"{name}.toml"
-    if name not in ALL or not p.is_file():
-        valid = ", ".join(ALL + tuple(PAIRS))
-        raise ConfigError(f"unknown experiment {name!r}; valid: {valid}")
+    """The file of the built-in scenario `name`, or ConfigError listing the valid names."""
+    p = _folder() / f"{name}.toml"
+    names = builtin_names()
+    if name not in names or not p.is_file():
+        valid = ", ".join(names + tuple(PAIRS))
+        raise ConfigError(f"unknown scenario {name!r}; valid: {valid}, or a scenario file (NAME.toml)")
     return p
 
 
+scenario_path = experiment_path
+
+
 def list_experiments() -> list[tuple[str, str]]:
-    """(name, description) of every built-in experiment."""
-    return [(n, load_toml(experiment_path(n)).get("experiment.description", "")) for n in ALL]
+    """(name, description) of every built-in scenario."""
+    return [(n, load_toml(experiment_path(n)).get("experiment.description", "")) for n in builtin_names()]
 
 
 def resolve(name: str) -> tuple[str, ...]:
-    """An experiment name or a pair name -> the experiments it runs."""
+    """A scenario name, a pair name or a scenario file -> the scenarios it runs."""
     if name in PAIRS:
         return PAIRS[name]
+    if is_scenario_file(name):
+        if not Path(name).is_file():
+            raise ConfigError(f"scenario file {name!r} not found; valid: an existing TOML file, or a built-in "
+                              f"name ({', '.join(builtin_names())})")
+        return (name,)
     experiment_path(name)
     return (name,)
+
+
+def run_name(name: str, cfg: dict) -> str:
+    """The name a run of `name` goes by (its output folder): a built-in's, or a file's `experiment.name` / stem."""
+    if not is_scenario_file(name):
+        return name
+    given = cfg.get("experiment.name", "custom")
+    return given if given != "custom" else Path(name).stem
 
 
 SEED_MAX = 2**32 - 1  # the conventional seed range (32 bits); a TOML integer holds it exactly
@@ -79,7 +119,7 @@ def check_approach_gains(cfg: dict) -> None:
 
 
 def load_config(name: str | None = None, config_file: str | None = None, overrides: list[str] | None = None, seed: int | None = None) -> dict[str, Any]:
-    """Defaults <- built-in experiment <- --config file <- --set overrides, validated.
+    """Defaults <- scenario (a built-in name or a file) <- --config file <- --set overrides, validated.
 
     The seed is the top-level key `seed` of a configuration file (a run's
     `config.toml` holds it) unless `seed` is given; without either, `cfg` has
@@ -88,11 +128,11 @@ def load_config(name: str | None = None, config_file: str | None = None, overrid
     """
     values: dict[str, Any] = {}
     if name is not None:
-        values.update(load_toml(experiment_path(name)))
+        values.update(load_toml(name if is_scenario_file(name) else experiment_path(name)))
     if config_file is not None:
         file_values = load_toml(config_file)
         other = file_values.get("experiment.name")
-        if name is not None and other in ALL and other != name:  # e.g. another experiment's run config.toml
+        if name is not None and not is_scenario_file(name) and other in ALL and other != name:  # e.g. another experiment's run config.toml
             raise ConfigError(f"--config {str(config_file)!r} is a configuration of the built-in experiment {other!r}, "
                               f"not of {name!r} (its [experiment] keys would run {other!r} under {name!r}'s name and "
                               f"thesis numbers); valid: experiment {other!r} with this file, or a file naming no other built-in")
