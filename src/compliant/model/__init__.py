@@ -1,6 +1,8 @@
 """The arm model and its algorithms: robots (DH table or URDF, the thesis arms), kinematics, IK, dynamics.
 
-Robot models: `Robot`, `rx160()`, `rx160l()`, tools. Dynamics of thesis 2.3:
+Robot models: `Robot`, `rx160()`, `rx160l()`, tools; any URDF arm or an
+example-robot-data model by name (`robot_from_source`, `robot_from_urdf`);
+`reach_check` (can the arm reach every point, with margins). Dynamics of thesis 2.3:
 Newton-Euler and its terms, friction, balancer, task-space dynamics, forward
 dynamics, parameter sets. Kinematics: `compliant.model.kinematics`; IK:
 `compliant.model.ik`.
@@ -16,6 +18,7 @@ from .dh import DHRow, JointLimits, dh_fkine, dh_transform
 from .forward import accel, accel_explicit
 from .friction import NOMINAL_FRICTION, FrictionModel, FrictionParams, coupling_matrix
 from .params import Perturbation, attach_nominal, parameter_summary, perturbed
+from .reach import SIGMA_MIN, characteristic_length, reach_check, scaled_sigma_min
 from .rigid import (
     GRAVITY,
     NE,
@@ -32,6 +35,14 @@ from .rigid import (
 )
 from .robot import LinkInertial, Robot
 from .rx160 import rx160, rx160l
+from .sources import (
+    EXAMPLE_ROBOTS,
+    estimated_friction,
+    example_robot_urdf,
+    robot_from_source,
+    robot_from_urdf,
+    source_names,
+)
 from .task_space import TaskDynamics, task_dynamics, task_inertia
 from .tools import Tool, gripper_tool, spring_ball_tool, spring_force, spring_length
 
@@ -47,6 +58,7 @@ __all__ = [
     "Balancer",
     "BalancerParams",
     "DHRow",
+    "EXAMPLE_ROBOTS",
     "FrictionModel",
     "FrictionParams",
     "GRAVITY",
@@ -57,16 +69,20 @@ __all__ = [
     "NOMINAL_FRICTION",
     "Perturbation",
     "Robot",
+    "SIGMA_MIN",
     "TaskDynamics",
     "Tool",
     "accel",
     "accel_explicit",
     "attach_nominal",
     "carried_fraction",
+    "characteristic_length",
     "coriolis_ne",
     "coupling_matrix",
     "dh_fkine",
     "dh_transform",
+    "estimated_friction",
+    "example_robot_urdf",
     "external_forces",
     "gravity_ne",
     "gripper_tool",
@@ -77,10 +93,15 @@ __all__ = [
     "parameter_summary",
     "perturbed",
     "potential_energy",
+    "reach_check",
     "rne",
+    "robot_from_source",
+    "robot_from_urdf",
     "rx160",
     "rx160l",
+    "scaled_sigma_min",
     "size_balancer",
+    "source_names",
     "spring_ball_tool",
     "spring_force",
     "spring_length",

@@ -382,8 +382,66 @@ def ikine_numeric(
         if n > max_step:
             dq *= max_step / n
         q = np.clip(q + dq, robot.limits.lower, robot.limits.upper)
-    raise UnreachableError(
+    fail = UnreachableError(
         f"numerical IK did not converge in {max_iter} iterations: |e| = {err:.3g} (> tol {tol:g}; "
         f"position {np.linalg.norm(e[:3]):.3g} m, rotation {np.linalg.norm(e[3:]):.3g} rad) "
         f"at q = {np.round(q, 4)}; the pose may be unreachable or q0 too far from a solution"
     )
+    fail.residual = (float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])))  # [m], [rad]
+    raise fail
+
+
+def ikine_near(
+    robot, X, q_near, frame: str = "tip", tol: float = 1e-10, restarts: int = 24, seed: int = 0, max_iter: int = 200
+) -> np.ndarray:
+    """Numerical IK for any arm: a solution of the pose `X` near `q_near`, found robustly.
+
+    Damped least squares (`ikine_numeric`) from q_near first; when that does
+    not converge (a local minimum, a joint range in the way), from `restarts`
+    starts drawn uniformly in the joint ranges (within +-pi) by a generator
+    seeded with `seed` (reproducible), keeping the converged solution nearest
+    q_near. For a redundant arm (n > 6) the solution then slides along its
+    self-motion toward q_near: steps N (q_near - q), N the null-space
+    projector of the tip Jacobian, each followed by a DLS correction back onto
+    the pose, until the step is below 1e-9 rad (a local minimum of
+    |q - q_near| on the set of solutions). UnreachableError, with the
+    smallest residual seen, when no start converges.
+    """
+    X = check_pose(X)
+    ref = np.clip(vec(q_near, robot.n, "q_near"), robot.limits.lower, robot.limits.upper)
+    rng = np.random.default_rng(seed)
+    lo, hi = np.maximum(robot.limits.lower, -math.pi), np.minimum(robot.limits.upper, math.pi)
+    best, best_err, residual = None, math.inf, (math.inf, math.inf)
+    for k in range(restarts + 1):
+        q0 = ref if k == 0 else rng.uniform(lo, hi)
+        try:
+            q = ikine_numeric(robot, X, q0, frame=frame, tol=tol, max_iter=max_iter)
+        except UnreachableError as e:
+            residual = min(residual, e.residual, key=lambda r: r[0] + r[1])
+            continue
+        d = float(np.linalg.norm(q - ref))
+        if d < best_err:
+            best, best_err = q, d
+        if k == 0:
+            break  # the continuation from q_near: the solution on the same branch
+    if best is None:
+        raise UnreachableError(
+            f"numerical IK did not converge from q_near nor from {restarts} other starts: smallest residual "
+            f"{residual[0]:.3g} m, {residual[1]:.3g} rad (tol {tol:g}); the pose is out of reach"
+        )
+    q = best
+    if robot.n > 6:
+        fid = robot._fid(frame)
+        for _ in range(200):
+            J = pin.computeFrameJacobian(robot.model, robot.data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            step = (ref - q) - np.linalg.pinv(J) @ (J @ (ref - q))
+            if float(np.linalg.norm(step)) < 1e-9:
+                break
+            try:
+                q_new = ikine_numeric(robot, X, q + step, frame=frame, tol=tol, max_iter=max_iter)
+            except UnreachableError:
+                break
+            if float(np.linalg.norm(q_new - ref)) >= float(np.linalg.norm(q - ref)) - 1e-12:
+                break
+            q = q_new
+    return q

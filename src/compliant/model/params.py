@@ -10,10 +10,11 @@ Nominal (what `compliant.robots.rx160()` / `rx160l()` build, with
 - friction: `NOMINAL_FRICTION` [est] (friction.py);
 - balancer: `NOMINAL_BALANCER` [est] (balancer.py).
 
-`perturbed(...)` builds a new Robot with the same DH table, limits, base and
-tool, whose links have scaled masses and shifted centres of mass, and whose
-friction, armature and balancer are changed: the simulated plant can then
-differ from the controller's model, as a real robot does.
+`perturbed(...)` builds a new Robot with the same DH table (or, for a URDF
+arm, the same joints: `Robot.from_chain`), limits, base and tool, whose links
+have scaled masses and shifted centres of mass, and whose friction, armature
+and balancer are changed: the simulated plant can then differ from the
+controller's model, as a real robot does.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def attach_nominal(robot: Robot, friction: bool = True, balancer: bool = True) -
 
 @dataclass(frozen=True)
 class Perturbation:
-    """What `perturbed` applied (for logs): per-link mass factors, COM shifts [m] (DH frames), friction factors."""
+    """What `perturbed` applied (for logs): per-link mass factors, COM shifts [m] (DH or joint frames), friction factors."""
 
     seed: int | None
     mass_factor: np.ndarray  # (n,)
@@ -94,18 +95,20 @@ def perturbed(
       mass is further multiplied by a uniform random factor in [1 - s, 1 + s].
       Rotational inertia about the COM scales with the mass (same shape).
     com_shift_m: number -> each link's COM moves by that distance [m] in a
-      random direction; (n, 3) array -> those shifts, DH frame of each link.
+      random direction; (n, 3) array -> those shifts, DH frame of each link
+      (joint frame for a URDF arm: the frame of `robot.links`).
     friction_scale / friction_spread: the same for Coulomb, static and viscous
       friction (Stribeck velocity, exponent and wrist coupling kept).
     armature_scale: multiplies the armature; balancer_scale: k and F0.
     seed: the random draws are reproducible for a given seed.
-    The tool, DH table, limits, base placement and tool length are kept.
+    The tool, DH table (or the URDF arm's joints and visuals), limits, base
+    placement and tool length are kept.
     """
     base = source if isinstance(source, Robot) else source()
     if not isinstance(base, Robot):
         raise ConfigError(f"perturbed() needs a Robot or a factory returning one, got {type(base).__name__}")
-    if base.dh is None or base.links is None:
-        raise ConfigError(f"perturbed() needs a DH robot with link inertials; {base.name} has none (URDF-built)")
+    if base.links is None:
+        raise ConfigError(f"perturbed() needs a robot with link inertials (robot.links); {base.name} has none")
     n = base.n
     rng = np.random.default_rng(seed)
     mass_f = _per_link(mass_scale, n, "mass_scale") * _spread(rng, mass_spread, n, "mass_spread")
@@ -128,16 +131,21 @@ def perturbed(
         LinkInertial(L.mass * f, np.asarray(L.com, float) + s, np.asarray(L.inertia, float) * f)
         for L, f, s in zip(base.links, mass_f, shift)
     )
-    robot = Robot.from_dh(
-        base.name,
-        base.dh,
-        links,
-        base.limits,
-        X_WB=base.X_WB,
-        tool=base.tool,
-        sensor_mount_rad=base.sensor_mount_rad,
-        armature=base.armature * armature_scale,
-    )
+    if base.dh is not None:
+        robot = Robot.from_dh(
+            base.name,
+            base.dh,
+            links,
+            base.limits,
+            X_WB=base.X_WB,
+            tool=base.tool,
+            sensor_mount_rad=base.sensor_mount_rad,
+            armature=base.armature * armature_scale,
+        )
+    else:  # a URDF arm: the same joints (base placement included), new bodies
+        robot = Robot.from_chain(base.name, base.model, links, base.limits, X_WB=base.X_WB, tool=base.tool,
+                                 sensor_mount_rad=base.sensor_mount_rad, armature=base.armature * armature_scale)
+        robot.visuals = base.visuals
     robot.set_tool_length(base.tool_length)
     if base.friction is not None:
         robot.friction = base.friction.with_params(base.friction.params.scaled(fric_f))

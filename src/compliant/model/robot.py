@@ -72,8 +72,12 @@ class Robot:
     """One serial arm: Pinocchio model, DH table (if any), limits, tool and base.
 
     Build with `Robot.from_dh(...)`, `Robot.from_urdf(...)`, or the thesis
-    arms `compliant.robots.rx160()` / `rx160l()`.
+    arms `compliant.robots.rx160()` / `rx160l()`; any URDF arm or a model of
+    example-robot-data by name: `compliant.model.sources`.
     """
+
+    #: Meshes to draw: (joint 0..n, X_JG (4, 4) in that joint's frame, mesh file, scale (3,)); DH arms have none.
+    visuals: tuple = ()
 
     def __init__(
         self,
@@ -195,6 +199,46 @@ class Robot:
                       for I in list(model.inertias)[1:])
         _append_tool(model, model.njoints - 1, tool)
         return cls(name or model.name, model, limits, np.eye(4) if X_WB is None else X_WB, tool, sensor_mount_rad, None, links, armature)
+
+    @classmethod
+    def from_chain(
+        cls,
+        name: str,
+        chain: pin.Model,
+        links: tuple[LinkInertial, ...] | list[LinkInertial],
+        limits: JointLimits,
+        X_WB=None,
+        tool: Tool | None = None,
+        sensor_mount_rad: float = 0.0,
+        armature=None,
+    ) -> Robot:
+        """Build an arm on the joints of `chain` (joint models, placements, names) with `links` as its bodies.
+
+        The bodies of `chain` are ignored: link i's inertial is `links[i - 1]`,
+        in joint i's frame. The base placement is already part of joint 1's
+        placement; `X_WB` (default identity) records it. Used by URDF arms
+        (`compliant.model.sources`) and by `perturbed` to rebuild one.
+        """
+        links = tuple(links)
+        n = chain.njoints - 1
+        if len(links) != n:
+            raise ConfigError(f"{name}: {n} joints but {len(links)} link inertials; give one per joint")
+        model = pin.Model()
+        model.name = name
+        for j in range(1, n + 1):
+            jid = model.addJoint(
+                chain.parents[j],
+                chain.joints[j],
+                chain.jointPlacements[j],
+                chain.names[j],
+                np.array([limits.tau_max[j - 1]]),
+                np.array([limits.v_max[j - 1]]),
+                np.array([limits.lower[j - 1]]),
+                np.array([limits.upper[j - 1]]),
+            )
+            model.appendBodyToJoint(jid, links[j - 1].to_pin(), pin.SE3.Identity())
+        _append_tool(model, n, tool)
+        return cls(name, model, limits, np.eye(4) if X_WB is None else X_WB, tool, sensor_mount_rad, None, links, armature)
 
     def add_payload(self, mass: float, com_F, inertia_com) -> None:
         """Add a payload rigidly held by the last link (mass [kg], COM [m] and inertia about it in the flange frame)."""
