@@ -27,7 +27,7 @@ class CellRobot:
 
     @property
     def n(self) -> int:
-        return 6
+        return self.cell.n1 if self.which == 1 else self.cell.n2
 
     def read(self) -> JointState:
         self._check()
@@ -44,7 +44,7 @@ class CellRobot:
     def close(self) -> None:
         """Torque off (zero torques held) and refuse further commands; idempotent."""
         if not self._closed:
-            self.write_torque(np.zeros(6))
+            self.write_torque(np.zeros(self.n))
             self._closed = True
 
     def _check(self) -> None:

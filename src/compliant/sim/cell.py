@@ -36,7 +36,7 @@ from ..model.rx160 import rx160, rx160l
 from ..plant.contract import Reading
 from .config import CellConfig
 from .forces import FrictionCorrection, PlantForces, SpringForce
-from .geometry import home_q1, home_q2
+from .geometry import home_q1, home_q2, transform
 from .hold import JointHold
 from .inertia import Body
 from .scene import PLATE_JOINTS, build_scene
@@ -72,6 +72,20 @@ class Truth:
     X_WP: np.ndarray | None
 
 
+def _gains(v, n: int) -> np.ndarray:
+    """Per-joint hold gains for an n-joint arm: as given (n values), or 6 spread over 7 joints.
+
+    Simplification for a 7-joint arm given the 6 defaults: joints 1-4 take the arm gains
+    (the third repeated for the elbow, joint 4), joints 5-7 the wrist gains.
+    """
+    v = np.asarray(v, dtype=float)
+    if v.size == n:
+        return v
+    if v.size == 6 and n == 7:
+        return np.r_[v[:3], v[2], v[3:]]
+    raise ConfigError(f"CellConfig.hold_kp/hold_kd have {v.size} values for a {n}-joint arm; valid: {n} values (or 6 for 7 joints)")
+
+
 def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
@@ -81,7 +95,10 @@ def _frozen(a) -> np.ndarray:
 class Cell:
     """The two-arm cell: `reset`, `read`, `write`, `step`, `truth` (see the module doc)."""
 
-    def __init__(self, config: CellConfig | None = None, robot1: Robot | None = None, robot2: Robot | None = None, seed: int = 0):
+    def __init__(self, config: CellConfig | None = None, robot1: Robot | None = None, robot2: Robot | None = None, seed: int = 0,
+                 home_q1=None, home_q2=None):
+        """home_q1, home_q2 [rad]: the arms' homes (`reset`'s defaults); None derives them from
+        `config.geometry` by IK (the thesis layout, `geometry.home_q1` / `home_q2`)."""
         self.config = config = CellConfig() if config is None else config
         if not isinstance(config, CellConfig):
             raise ConfigError(f"Cell needs a CellConfig, got {type(config).__name__}")
@@ -108,6 +125,8 @@ class Cell:
         self.ft = FTSensor(config.ft, np.random.default_rng(seeds[0]))
         self.enc1 = Encoders(self.robot1.limits.encoder_res, config.encoder)
         self.enc2 = Encoders(self.robot2.limits.encoder_res, config.encoder) if self.robot2 is not None else None
+        self.n1 = self.robot1.n
+        self.n2 = self.robot2.n if self.robot2 is not None else 0
         self._tau_max1 = np.array(self.robot1.limits.tau_max)
         self._tau_max2 = np.array(self.robot2.limits.tau_max) if self.robot2 is not None else None
         self._views()
@@ -123,9 +142,25 @@ class Cell:
         self._hold: JointHold | None = None
         self._holds: dict = {}
         self._tau2_written = False
-        self.home_q1 = home_q1(config.geometry, self.robot1)
-        self.home_q2 = home_q2(config.geometry, self.robot2) if self.robot2 is not None else None
+        self._homes_given = home_q2 is not None
+        self.home_q1 = self._home(1, home_q1)
+        self.home_q2 = self._home(2, home_q2) if self.robot2 is not None else None
+        if home_q2 is not None and self.robot2 is None:
+            raise ConfigError("Cell(home_q2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")
         self.reset()
+
+    def _home(self, which: int, q) -> np.ndarray:
+        robot = self.robot1 if which == 1 else self.robot2
+        if q is not None:
+            q = robot.check_q(q, f"home_q{which}").copy()
+            if not robot.in_range(q):
+                raise ConfigError(f"Cell: home_q{which} = {np.round(q, 4).tolist()} rad is outside {robot.name}'s joint ranges")
+            q.setflags(write=False)
+            return q
+        if robot.n != 6 or robot.dh is None:
+            raise ConfigError(f"Cell: {robot.name} is not a thesis arm (n = {robot.n}, no DH table): give home_q{which} "
+                              "(the layout's IK seeds are the RX160's)")
+        return (home_q1 if which == 1 else home_q2)(self.config.geometry, robot)
 
     # ------------------------------------------------------------------ indices
     def _index(self, m) -> None:
@@ -135,14 +170,15 @@ class Cell:
         def v(name):
             return int(m.joint(name).dofadr[0])
 
-        self._q1 = np.array([q(f"r1/j{i}") for i in range(1, 7)])
-        self._v1 = np.array([v(f"r1/j{i}") for i in range(1, 7)])
-        self._a1 = np.array([m.actuator(f"r1/m{i}").id for i in range(1, 7)])
+        n1, n2 = self.robot1.n, (self.robot2.n if self.robot2 is not None else 0)
+        self._q1 = np.array([q(f"r1/j{i}") for i in range(1, n1 + 1)])
+        self._v1 = np.array([v(f"r1/j{i}") for i in range(1, n1 + 1)])
+        self._a1 = np.array([m.actuator(f"r1/m{i}").id for i in range(1, n1 + 1)])
         self._q_spring, self._v_spring = q("r1/spring"), v("r1/spring")
         if self.config.robot2:
-            self._q2 = np.array([q(f"r2/j{i}") for i in range(1, 7)])
-            self._v2 = np.array([v(f"r2/j{i}") for i in range(1, 7)])
-            self._a2 = np.array([m.actuator(f"r2/m{i}").id for i in range(1, 7)])
+            self._q2 = np.array([q(f"r2/j{i}") for i in range(1, n2 + 1)])
+            self._v2 = np.array([v(f"r2/j{i}") for i in range(1, n2 + 1)])
+            self._a2 = np.array([m.actuator(f"r2/m{i}").id for i in range(1, n2 + 1)])
         else:
             self._q2 = self._v2 = self._a2 = None
         self._plate_q = np.array([q(f"plate_{n}") for n in PLATE_JOINTS]) if self.config.plate == "held" else None
@@ -228,8 +264,8 @@ class Cell:
             "control_steps": 0,
             "contact_steps": 0,
             "ft_saturated": 0,
-            "tau1_saturated": np.zeros(6, dtype=np.int64),
-            "tau2_saturated": np.zeros(6, dtype=np.int64),
+            "tau1_saturated": np.zeros(self.n1, dtype=np.int64),
+            "tau2_saturated": np.zeros(self.n2 or 6, dtype=np.int64),  # 6 without robot 2, as always
         }
         self._warn0 = self._warning_counts()
         if self._substeps is not None:  # the compiled write clips into these counters
@@ -262,19 +298,19 @@ class Cell:
                 self._tau2_written = True
             return
         if tau1 is not None:
-            tau1 = vec(tau1, 6, "tau1")
+            tau1 = vec(tau1, self.n1, "tau1")
             self._ctrl[self._s_a1] = self._clip(tau1, self._tau_max1, self._tau_max1_l, "tau1_saturated")
         if tau2 is not None:
             if self.robot2 is None:
                 raise ConfigError("write(tau2=...) given but the cell has no robot 2 (CellConfig.robot2 = False)")
-            tau2 = vec(tau2, 6, "tau2")
+            tau2 = vec(tau2, self.n2, "tau2")
             self._ctrl[self._s_a2] = self._clip(tau2, self._tau_max2, self._tau_max2_l, "tau2_saturated")
             self._tau2_written = True
 
     def _clip(self, tau, tau_max, tau_max_l, key):
         """min(max(tau, -tau_max), tau_max), counting the clipped joints; tau itself when nothing clips.
 
-        The check runs on Python floats (6 comparisons are cheaper than three NumPy calls);
+        The check runs on Python floats (n comparisons are cheaper than three NumPy calls);
         |tau| > tau_max is exactly where the clip changes a (finite, `vec`-checked) value.
         """
         if not self.config.torque_limits:
@@ -307,7 +343,8 @@ class Cell:
         c = self.config
         robot = self.robot1 if which == 1 else self.robot2
         load = self.plate_load_F() if which == 2 and c.plate == "held" else None
-        return JointHold(robot, q_ref, c.hold_kp, c.hold_kd, c.control_period_s, load, gravity=c.gravity, balancer=c.balancer)
+        kp, kd = _gains(c.hold_kp, robot.n), _gains(c.hold_kd, robot.n)
+        return JointHold(robot, q_ref, kp, kd, c.control_period_s, load, gravity=c.gravity, balancer=c.balancer)
 
     def _static_model(self, which: int) -> JointHold:
         if which not in self._holds:
@@ -315,10 +352,19 @@ class Cell:
         return self._holds[which]
 
     def plate_load_F(self) -> Body:
-        """The held plate's inertial in robot 2's flange frame at the designed grip (no pad deflection)."""
-        g = self.config.geometry
-        X_F_pad = np.linalg.inv(self.robot2.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
-        return g.plate.body_from_back().moved(X_F_pad)
+        """The held work-piece's inertial in robot 2's flange frame at the designed grip (no pad deflection).
+
+        With the layout's homes: through the designed grip pose at home (as it always was); with given
+        homes: the scene's own mounting, the pad at tool length then X_pad_G^-1 from the flange (the same
+        transform when home_q2 solves the grip IK exactly).
+        """
+        g, wp = self.config.geometry, self.config.workpiece
+        if self._homes_given:
+            L = self.robot2.tool.length(0.0) if self.robot2.tool is not None else 0.0
+            X_F_pad = transform(p=(0.0, 0.0, L)) @ np.linalg.inv(g.X_pad_G())
+        else:
+            X_F_pad = np.linalg.inv(self.robot2.fkine(self.home_q2, "flange")) @ g.X_WG2() @ np.linalg.inv(g.X_pad_G())
+        return wp.body_from_back(g.plate).moved(X_F_pad)
 
     def step(self, during=None) -> Reading:
         """Advance one control period (n physics steps, torques held); return the new reading.

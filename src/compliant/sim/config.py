@@ -16,6 +16,7 @@ from ..errors import ConfigError
 from .geometry import CellGeometry
 from .sensors import EncoderConfig, FTSensorConfig
 from .tool import SpringToolModel
+from .workpiece import WorkpieceModel
 
 PLATE_MODES = ("held", "fixed", "none")
 
@@ -27,14 +28,18 @@ class CellConfig:
     timestep_s: physics step (0.2-1 ms: 1-5 kHz).
     control_period_s: control period, a whole multiple of timestep_s (thesis: 4 ms).
     gravity, friction, balancer, torque_limits: switch plant effects (all on by default).
-    plate: "held" by robot 2 through the soft pad, "fixed" to the world at its
-        rest pose (no robot 2 needed), or "none".
+    plate: the work-piece's mounting: "held" by robot 2 through the soft pad,
+        "fixed" to the world at its rest pose (no robot 2 needed), or "none".
+    workpiece: its shape (`WorkpieceModel`: the geometry's plate by default, a
+        cylinder or a sphere) and, when fixed, its pose.
     robot2: include robot 2 (required for plate = "held").
     contact_timeconst_s: MuJoCo solref time constant of the ball-plate
         contact; None means 2 * timestep_s, the stiffest MuJoCo allows
         (values below that raise). contact_dampratio: its damping ratio.
     hold_kp [1/s^2], hold_kd [1/s]: joint computed-torque gains of the simple
-        robot-2 hold (`Cell.hold_robot2`), as the task schema's robot2.kp/kd.
+        robot-2 hold (`Cell.hold_robot2`), as the task schema's robot2.kp/kd:
+        6 or 7 numbers, one per joint (`Cell.joint_hold` spreads 6 over a
+        7-joint arm: arm gains on joints 1-4, wrist gains on 5-7).
     backend: the physics substeps in C ("auto": when `compliant._plant` is
         built for this MuJoCo; "compiled": required; "python"), `sim.substeps`.
         Not a plant parameter: the two agree to round-off.
@@ -57,6 +62,7 @@ class CellConfig:
     ft: FTSensorConfig = field(default_factory=FTSensorConfig)
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
     backend: str = "auto"
+    workpiece: WorkpieceModel = field(default_factory=WorkpieceModel)
 
     def __post_init__(self):
         dt = self.timestep_s
@@ -85,12 +91,13 @@ class CellConfig:
             raise ConfigError(f"CellConfig.contact_dampratio = {self.contact_dampratio!r} is invalid; valid: a number > 0")
         for name in ("hold_kp", "hold_kd"):
             v = np.asarray(getattr(self, name), dtype=float)
-            if v.shape != (6,) or not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise ConfigError(f"CellConfig.{name} = {getattr(self, name)!r} is invalid; valid: 6 numbers >= 0")
+            if v.shape not in ((6,), (7,)) or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ConfigError(f"CellConfig.{name} = {getattr(self, name)!r} is invalid; valid: 6 or 7 numbers >= 0")
             object.__setattr__(self, name, tuple(float(x) for x in v))
         if self.backend not in ("auto", "compiled", "python"):
             raise ConfigError(f"CellConfig.backend = {self.backend!r} is invalid; valid: auto, compiled, python")
-        for name, cls in (("geometry", CellGeometry), ("tool", SpringToolModel), ("ft", FTSensorConfig), ("encoder", EncoderConfig)):
+        for name, cls in (("geometry", CellGeometry), ("tool", SpringToolModel), ("ft", FTSensorConfig), ("encoder", EncoderConfig),
+                          ("workpiece", WorkpieceModel)):
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"CellConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
 

@@ -29,6 +29,7 @@ try:  # the C routine behind np.interp, without its Python argument checks (ours
 except ImportError:  # pragma: no cover - other numpy layouts
     _interp = np.interp
 
+from ..errors import ConfigError
 from .tool import SpringTable
 
 
@@ -48,15 +49,19 @@ class FrictionCorrection:
     N_TABLE = 4001
 
     def __init__(self, arms, nv: int):
-        """arms: list of (dof addresses (6,), FrictionParams); nv: the model's number of dofs."""
-        n = 6 * len(arms)
+        """arms: list of (dof addresses (n_arm,), FrictionParams); nv: the model's number of dofs."""
+        n = sum(len(dofs) for dofs, _ in arms)
         self.K = np.zeros((n, nv))
         dF, ivs, dl = [], [], []
-        for k, (dofs, p) in enumerate(arms):
+        row = 0  # the arm's first drive-train row
+        for dofs, p in arms:
+            if p.n != len(dofs):
+                raise ConfigError(f"friction parameters for {p.n} drive trains on an arm of {len(dofs)} joints")
             for i, dof in enumerate(dofs):
-                self.K[6 * k + i, int(dof)] = 1.0
+                self.K[row + i, int(dof)] = 1.0
             if p.coupling56 != 0.0:
-                self.K[6 * k + 5, int(dofs[4])] = p.coupling56
+                self.K[row + 5, int(dofs[4])] = p.coupling56
+            row += len(dofs)
             dF.extend((p.static - p.coulomb).tolist())
             ivs.extend((1.0 / p.stribeck_velocity).tolist())
             dl.extend(p.stribeck_exponent.tolist())

@@ -97,13 +97,22 @@ class PadModel:
         k_b, k_t = E * a**4 / 12.0 / t, G * a**4 / 6.0 / t
         return np.array([k_s, k_n, k_s, k_b, k_t, k_b])
 
+    @staticmethod
+    def _masses(plate: Body) -> np.ndarray:
+        """(6,) the plate's mass (x3) and its inertia about each pad axis (x3), `plate` in the pad frame."""
+        c = np.asarray(plate.com, float)
+        I_o = plate.I + plate.mass * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+        return np.r_[np.full(3, plate.mass), np.diag(I_o)]
+
     def damping(self, plate: Body) -> np.ndarray:
         """(6,) [N s/m x3, N m s/rad x3]: damping_ratio on the plate's mass / inertia about each pad axis.
 
         `plate` is the plate inertial in the pad frame (origin at the pad centre).
         """
         k = self.stiffness()
-        c = np.asarray(plate.com, float)
-        I_o = plate.I + plate.mass * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
-        m = np.r_[np.full(3, plate.mass), np.diag(I_o)]
+        m = self._masses(plate)
         return 2.0 * self.damping_ratio * np.sqrt(k * m)
+
+    def mode_rates(self, plate: Body) -> np.ndarray:
+        """(6,) sqrt(k / m) [rad/s] of each pad axis with the work-piece `plate` on it (uncoupled estimate)."""
+        return np.sqrt(self.stiffness() / self._masses(plate))

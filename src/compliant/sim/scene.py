@@ -1,12 +1,18 @@
 """MuJoCo scene generated from the robot descriptions (design principle 6: one description, placed twice).
 
 `arm_spec(robot, ...)` builds one arm as an `mujoco.MjSpec` from the same
-`Robot` object the controller's Pinocchio model is built from: DH placements
-(body i frame = DH frame i, hinge about its z), link inertials (fullinertia),
-armature, joint ranges, torque-limited motors, friction and the joint-2
-balancer. `build_scene(config, robot1, robot2)` attaches it twice with name
-prefixes ("r1/", "r2/"), RX160 at `robot1.X_WB`, RX160L at `robot2.X_WB`, and
-adds the plate.
+`Robot` object the controller's Pinocchio model is built from: body i frame
+= joint i frame (a DH robot: DH placements, hinge about z, the thesis path;
+any other serial arm of 6 or 7 revolute joints: the Pinocchio model's joint
+placements and axes), link inertials (fullinertia), armature, joint ranges,
+torque-limited motors, friction and the joint-2 balancer (DH robots only).
+Visuals: the robot's meshes (`robot.visuals`: (joint index 0..n, X_JG, mesh
+path, scale), index 0 = the base frame B) where it has them, capsules
+otherwise; visual geoms have no mass and no contacts, so they change
+nothing in the dynamics. `build_scene(config, robot1, robot2)` attaches the
+arm twice with name prefixes ("r1/", "r2/"), at `robot1.X_WB` and
+`robot2.X_WB`, and adds the work-piece (`workpiece.py`: the plate, a
+cylinder or a sphere).
 
 Friction (thesis 2.3.1.3, `compliant.dynamics.friction`, drive-train
 velocities w = K qd with w6 = qd6 + c56 qd5): joints 1-5 carry their own
@@ -21,9 +27,14 @@ already at low speed. Balancer: a spatial tendon between sites A (link 1) and B
 (link 2) from `robot.balancer.anchor_points()`, stiffness k, spring length
 L0 - F0/k, so its tension is F0 + k (L - L0) as in `compliant.dynamics.balancer`.
 
-Contacts: only the ball of robot 1 and the plate touch (an explicit contact
-pair; every geom has contype = conaffinity = 0), with solref time constant
-`config.contact_timeconst` (>= 2 timesteps).
+Contacts: only the ball of robot 1 and the work-piece touch (an explicit
+contact pair; every geom has contype = conaffinity = 0), with solref time
+constant `config.contact_timeconst` (>= 2 timesteps) and MuJoCo's default
+solimp: the normal force is a stiff penalty on the penetration, so at rest
+it equals what the tool spring (in series) pushes with, F(x) of
+`SpringTable` plus the plunger's weight along the normal; the contact normal
+is the work-piece's surface normal (sphere-sphere, sphere-cylinder and
+sphere-box are MuJoCo's analytic colliders).
 """
 
 from __future__ import annotations
@@ -32,6 +43,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ConfigError
 from ..model.dh import dh_transform
@@ -42,6 +54,7 @@ from .geometry import transform
 from .inertia import Body, combine, full_inertia
 from .plate import PlateModel
 from .tool import SpringTable, split_tool
+from .workpiece import WorkpieceModel
 
 ARM_RGBA = {"r1": (0.85, 0.55, 0.15, 1.0), "r2": (0.25, 0.45, 0.8, 1.0)}
 LINK_RADIUS = (0.11, 0.10, 0.08, 0.07, 0.05, 0.04)  # visual capsules [m]
@@ -50,6 +63,10 @@ PLATE_JOINTS = ("x", "y", "z", "rx", "ry", "rz")
 # under a load below Fs at v ~ (1 - d)/d * a_load / b; d = 0.99 (default 0.9)
 # cuts the creep tenfold (about 5e-5 rad/s at joint 1 under 0.9 Fs).
 FRICTION_SOLIMP = [0.99, 0.99, 0.001, 0.5, 2.0]
+# The pad's six joint springs are integrated explicitly (implicitfast treats damping implicitly,
+# stiffness not): a held piece whose fastest pad mode has omega * timestep above this is refused
+# (the thesis plate: 250 rad/s, 0.25 at 1 ms; a 0.2 kg sphere: about 1.4, and it diverges).
+PAD_MAX_RATE_STEP = 0.5
 
 
 def _poly(c: float):
@@ -88,7 +105,8 @@ def _visual(body, **kw):
 
 
 def _link6_inertial(robot: Robot, extra: Body | None) -> Body:
-    L = robot.links[5]
+    """The last link's inertial (link 6 of the RX160), with `extra` (the tool's flange-fixed part) added."""
+    L = robot.links[-1]
     b = Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float))
     return combine(b, extra) if extra is not None and extra.mass > 0 else b
 
@@ -98,18 +116,138 @@ def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
 
     tag "r1": the spring tool with the F/T sensor (robot 1); "r2": a rigid tool (robot 2's gripper).
     """
-    if robot.dh is None or robot.links is None:
-        raise ConfigError(f"{robot.name}: the simulated cell needs a DH robot with link inertials (Robot.from_dh)")
-    if robot.n != 6:
-        raise ConfigError(f"{robot.name}: the simulated cell supports 6-axis arms, got n = {robot.n}")
+    if robot.links is None or len(robot.links) != robot.n:
+        raise ConfigError(f"{robot.name}: the simulated cell needs one link inertial per joint (Robot.from_dh or Robot.from_urdf)")
+    if robot.n not in (6, 7):
+        raise ConfigError(f"{robot.name}: the simulated cell supports arms of 6 or 7 joints, got n = {robot.n}")
     spec = mujoco.MjSpec()
     spec.compiler.degree = False
     rgba = ARM_RGBA.get(tag, (0.6, 0.6, 0.6, 1.0))
     base = spec.worldbody.add_body(name="base")
-    _visual(base, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.2, 0.1, 0], pos=[0, 0, 0.1], rgba=rgba)
-    lim = robot.limits
     fr = robot.friction.params if (config.friction and robot.friction is not None) else None
     c56 = fr.coupling56 if fr is not None else 0.0
+    if robot.dh is not None and robot.n == 6:
+        bodies = _dh_bodies(spec, robot, config, base, rgba, fr, c56)
+    else:
+        bodies = _joint_bodies(spec, robot, config, base, rgba, fr, c56)
+    link6 = bodies[-1]  # the last link (link 6 of the RX160), its frame the flange
+    link6.add_site(name="flange")
+    if fr is not None and c56 != 0.0:
+        t = spec.add_tendon(name="drive6")
+        t.wrap_joint("j5", float(c56))
+        t.wrap_joint("j6", 1.0)
+        t.damping = _poly(fr.viscous[5])
+        t.frictionloss = float(fr.static[5])
+        t.solref_friction = [2.0 * config.timestep_s, 1.0]
+        t.solimp_friction = FRICTION_SOLIMP
+    if config.balancer and robot.balancer is not None:
+        if robot.dh is None:
+            raise ConfigError(f"{robot.name}: the balancer tendon needs a DH robot (its anchors are in DH frames 1 and 2)")
+        _add_balancer(spec, robot, bodies)
+    if tag == "r1" and robot.tool is not None and robot.tool.spring:
+        _add_spring_tool(spec, robot, link6, config)
+    else:
+        _add_rigid_tool(robot, link6, rgba)
+    return spec
+
+
+def _drive(spec, robot: Robot, config: CellConfig, b, i: int, axis, fr, c56):
+    """Joint j(i+1) of body b: hinge, range, armature, friction (its own drive train unless coupled), motor."""
+    lim = robot.limits
+    j = b.add_joint(name=f"j{i + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis)
+    j.range = [float(lim.lower[i]), float(lim.upper[i])]
+    j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    j.armature = float(robot.armature[i])
+    if fr is not None and not (i == 5 and c56 != 0.0):
+        j.damping = _poly(fr.viscous[i])
+        j.frictionloss = float(fr.static[i])
+        j.solref_friction = [2.0 * config.timestep_s, 1.0]
+        j.solimp_friction = FRICTION_SOLIMP
+    a = spec.add_actuator(name=f"m{i + 1}", target=f"j{i + 1}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    a.set_to_motor()
+    if config.torque_limits:
+        a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        a.ctrlrange = [-float(lim.tau_max[i]), float(lim.tau_max[i])]
+
+
+def _hinge_axis(jm) -> np.ndarray:
+    """Unit hinge axis of a Pinocchio revolute joint model (in its joint frame)."""
+    kind = jm.shortname()
+    fixed = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+    if kind in fixed:
+        return np.array(fixed[kind])
+    if kind == "JointModelRevoluteUnaligned":
+        a = np.array(jm.extract().axis, dtype=float)
+        return a / np.linalg.norm(a)
+    raise ConfigError(f"joint model {kind} is not supported by the simulated cell; valid: revolute joints "
+                      "(JointModelRX, RY, RZ, RevoluteUnaligned)")
+
+
+def _homogeneous(M: pin.SE3) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = M.rotation
+    T[:3, 3] = M.translation
+    return T
+
+
+def _mesh_visuals(spec, robot: Robot) -> dict:
+    """{joint index: [(mesh name, X_JG)]} with one MuJoCo mesh asset per visual of `robot.visuals`."""
+    out: dict = {}
+    for k, (j, X_JG, path, scale) in enumerate(getattr(robot, "visuals", ()) or ()):
+        name = f"mesh{k}"
+        spec.add_mesh(name=name, file=str(path), scale=np.asarray(scale, float).reshape(3))
+        out.setdefault(int(j), []).append((name, np.asarray(X_JG, float)))
+    return out
+
+
+def _add_meshes(body, meshes, rgba) -> None:
+    for name, X_JG in meshes:
+        g = _visual(body, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, rgba=rgba)
+        _set_pose(g, X_JG)
+
+
+def _joint_bodies(spec, robot: Robot, config: CellConfig, base, rgba, fr, c56) -> list:
+    """Bodies link1..linkn of any serial arm from its Pinocchio model: body i at jointPlacements[i], its hinge axis.
+
+    The first placement includes the base placement X_WB (Robot.from_urdf / from_dh fold it in);
+    the scene places the base at X_WB, so body 1 sits at X_WB^-1 jointPlacements[1].
+    """
+    model, n = robot.model, robot.n
+    for jid in range(1, n + 1):
+        if model.parents[jid] != jid - 1:
+            raise ConfigError(f"{robot.name}: the simulated cell needs a serial chain; joint {jid} hangs on joint {model.parents[jid]}")
+    meshes = _mesh_visuals(spec, robot)
+    if 0 in meshes:
+        _add_meshes(base, meshes[0], rgba)
+    else:
+        _visual(base, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.08, 0.05, 0], pos=[0, 0, 0.05], rgba=rgba)
+    X_BW = np.linalg.inv(np.asarray(robot.X_WB, float))
+    T = [_homogeneous(model.jointPlacements[jid]) for jid in range(1, n + 1)]
+    T[0] = X_BW @ T[0]
+    parent, bodies = base, []
+    for i in range(n):
+        b = parent.add_body(name=f"link{i + 1}")
+        _set_pose(b, T[i])
+        _drive(spec, robot, config, b, i, _hinge_axis(model.joints[i + 1]), fr, c56)
+        if i < n - 1:  # the last link's inertial goes with the tool (_add_rigid_tool, _add_spring_tool)
+            L = robot.links[i]
+            _set_inertial(b, Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float)))
+        r = LINK_RADIUS[min(i, len(LINK_RADIUS) - 1)] * 0.6
+        if i + 1 in meshes:
+            _add_meshes(b, meshes[i + 1], rgba)
+        elif i < n - 1 and np.linalg.norm(T[i + 1][:3, 3]) > 1e-6:
+            _visual(b, type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=np.r_[np.zeros(3), T[i + 1][:3, 3]], size=[r, 0, 0], rgba=rgba)
+        else:
+            _visual(b, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0], rgba=rgba)
+        bodies.append(b)
+        parent = b
+    return bodies
+
+
+def _dh_bodies(spec, robot: Robot, config: CellConfig, base, rgba, fr, c56) -> list:
+    """Bodies link1..link6 of a 6-axis DH robot (the thesis arms): body i frame = DH frame i, hinge about z."""
+    lim = robot.limits
+    _visual(base, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.2, 0.1, 0], pos=[0, 0, 0.1], rgba=rgba)
     parent = base
     bodies = []
     for i, row in enumerate(robot.dh):
@@ -139,23 +277,7 @@ def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
             a.ctrlrange = [-float(lim.tau_max[i]), float(lim.tau_max[i])]
         bodies.append(b)
         parent = b
-    link6 = bodies[5]
-    link6.add_site(name="flange")
-    if fr is not None and c56 != 0.0:
-        t = spec.add_tendon(name="drive6")
-        t.wrap_joint("j5", float(c56))
-        t.wrap_joint("j6", 1.0)
-        t.damping = _poly(fr.viscous[5])
-        t.frictionloss = float(fr.static[5])
-        t.solref_friction = [2.0 * config.timestep_s, 1.0]
-        t.solimp_friction = FRICTION_SOLIMP
-    if config.balancer and robot.balancer is not None:
-        _add_balancer(spec, robot, bodies)
-    if tag == "r1" and robot.tool is not None and robot.tool.spring:
-        _add_spring_tool(spec, robot, link6, config)
-    else:
-        _add_rigid_tool(robot, link6, rgba)
-    return spec
+    return bodies
 
 
 def _add_balancer(spec, robot: Robot, bodies) -> None:
@@ -222,10 +344,13 @@ def _add_spring_tool(spec, robot: Robot, link6, config: CellConfig) -> None:
         spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
 
 
-def _add_plate(spec, parent, X_parent_pad, plate: PlateModel, joints, stiffness=None, damping=None):
+def _add_plate(spec, parent, X_parent_pad, plate: PlateModel, joints, stiffness=None, damping=None,
+               workpiece: WorkpieceModel | None = None):
+    """The work-piece body (named "plate" whatever its shape), its pad frame at X_parent_pad; joints: the pad's six."""
+    wp = WorkpieceModel() if workpiece is None else workpiece
     body = parent.add_body(name="plate")
     _set_pose(body, X_parent_pad)
-    inert = plate.body_from_back()
+    inert = wp.body_from_back(plate)
     _set_inertial(body, inert)
     if joints:
         axes = np.eye(3)
@@ -234,12 +359,17 @@ def _add_plate(spec, parent, X_parent_pad, plate: PlateModel, joints, stiffness=
             j = body.add_joint(name=f"plate_{name}", type=kind, axis=axes[k % 3])
             j.stiffness = _poly(stiffness[k])
             j.damping = _poly(damping[k])
-    g = body.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_BOX, size=plate.half_sizes, pos=inert.com)
+    if wp.shape == "plate":
+        g = body.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_BOX, size=plate.half_sizes, pos=inert.com)
+    elif wp.shape == "cylinder":  # axis along z_P
+        g = body.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[wp.radius_m, 0.5 * wp.length_m, 0], pos=inert.com)
+    else:
+        g = body.add_geom(name="plate", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[wp.radius_m, 0, 0], pos=inert.com)
     g.contype = 0
     g.conaffinity = 0
     g.mass = 0.0
     g.rgba = [0.75, 0.6, 0.4, 1]
-    body.add_site(name="plate_front", pos=[0, -plate.thickness_m, 0])
+    body.add_site(name="plate_front", pos=[0, -wp.depth(plate), 0])
     body.add_site(name="plate_pad")
     return body
 
@@ -272,15 +402,26 @@ def build_scene(config: CellConfig, robot1: Robot, robot2: Robot | None = None) 
         frame = spec.worldbody.add_frame()
         _set_pose(frame, robot.X_WB)
         spec.attach(arm_spec(robot, config, tag), prefix=f"{tag}/", frame=frame)
-    geom = config.geometry
+    geom, wp = config.geometry, config.workpiece
     if config.plate == "held":
         stiff = geom.pad.stiffness()
-        damp = geom.pad.damping(geom.plate.body_from_back())
+        body = wp.body_from_back(geom.plate)
+        damp = geom.pad.damping(body)
+        w = geom.pad.mode_rates(body)
+        if w.max() * config.timestep_s > PAD_MAX_RATE_STEP:  # the pad's joint springs are explicit in MuJoCo
+            raise ConfigError(
+                f"the held work-piece ({wp.shape}, {body.mass:.3g} kg) rings on its pad at up to {w.max():.0f} rad/s, "
+                f"too fast for timestep_s = {config.timestep_s} s (omega dt = {w.max() * config.timestep_s:.2f} > "
+                f"{PAD_MAX_RATE_STEP}); valid: a heavier or larger piece, a softer pad or a smaller timestep_s")
         tool_len = robot2.tool.length(0.0) if robot2.tool is not None else 0.0
         X_tool_pad = transform(p=(0.0, 0.0, tool_len)) @ np.linalg.inv(geom.X_pad_G())
-        _add_plate(spec, spec.body("r2/tool"), X_tool_pad, geom.plate, True, stiff, damp)
+        _add_plate(spec, spec.body("r2/tool"), X_tool_pad, geom.plate, True, stiff, damp, workpiece=wp)
     elif config.plate == "fixed":
-        _add_plate(spec, spec.worldbody, geom.X_WP() @ geom.X_P_pad(), geom.plate, False)
+        if wp.shape == "plate" and wp.X_WP is None:  # the thesis plate, as it always was
+            X_W_pad = geom.X_WP() @ geom.X_P_pad()
+        else:
+            X_W_pad = wp.fixed_pose(geom.X_WP()) @ wp.X_P_pad(geom.plate)
+        _add_plate(spec, spec.worldbody, X_W_pad, geom.plate, False, workpiece=wp)
     if config.plate != "none" and spec.geom("r1/ball") is not None:
         tc, zeta = config.contact_timeconst, config.contact_dampratio
         fs, ft_, fr_ = config.tool.friction
