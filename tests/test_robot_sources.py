@@ -20,6 +20,7 @@ from compliant.model import (
     NOMINAL_FRICTION,
     estimated_friction,
     example_robot_urdf,
+    parameter_summary,
     perturbed,
     robot_from_source,
     robot_from_urdf,
@@ -380,6 +381,8 @@ def test_perturbed_urdf_robot(ur5):
     assert not np.allclose(a.gravload(q), ur5.gravload(q))
     np.testing.assert_array_equal(a.fkine(q), ur5.fkine(q))  # kinematics kept
     np.testing.assert_allclose(a.friction.params.coulomb, ur5.friction.params.coulomb * rep.friction_factor)
+    summary = parameter_summary(ur5)  # logs say where a URDF arm's numbers come from
+    assert summary["links_source"].startswith("the URDF's") and "[est]" in summary["friction"]["source"]
 
 
 @needs_example_robots

@@ -158,14 +158,16 @@ def perturbed(
 
 def parameter_summary(robot: Robot) -> dict:
     """The dynamic parameters of a robot as plain lists/floats (for logs and reports), with their sources."""
+    urdf = robot.dh is None
     out = {
         "name": robot.name,
         "links": None
         if robot.links is None
         else [{"mass_kg": float(L.mass), "com_m": np.asarray(L.com, float).tolist(), "inertia_kgm2": np.asarray(L.inertia, float).tolist()} for L in robot.links],
-        "links_source": "CAD inertials of the ROS-Industrial xacros [src], DH frames",
+        "links_source": "the URDF's inertials, joint frames" if urdf
+        else "CAD inertials of the ROS-Industrial xacros [src], DH frames",
         "armature_kgm2": robot.armature.tolist(),
-        "armature_source": "[est] reference-data.md ranges",
+        "armature_source": "[est] none in a URDF" if urdf else "[est] reference-data.md ranges",
         "tool": None if robot.tool is None else {"name": robot.tool.name, "mass_kg": float(robot.tool.mass), "com_F_m": np.asarray(robot.tool.com_F, float).tolist()},
         "friction": None,
         "balancer": None,
@@ -180,7 +182,8 @@ def parameter_summary(robot: Robot) -> dict:
             "viscous_Nms_rad": p.viscous.tolist(),
             "coupling56": p.coupling56,
             "smooth": robot.friction.smooth,
-            "source": "[est] reference-data.md scaled ranges",
+            "source": "[est] the RX160's per N m of torque limit (sources.estimated_friction)" if urdf
+            else "[est] reference-data.md scaled ranges",
         }
     if robot.balancer is not None:
         p = robot.balancer.params
