@@ -191,7 +191,7 @@ def _pressing_panda(backend: str, tmp_path, cycles: int = 200):
     X_WE = robot.fkine(q0, "tip")
     X_WP = np.eye(4)
     X_WP[:3, :3] = X_WE[:3, :3] @ np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # y_P along the tool axis
-    X_WP[:3, 3] = X_WE[:3, 3] - 0.004 * X_WE[:3, 2]  # the undeflected tip 4 mm inside the sphere
+    X_WP[:3, 3] = X_WE[:3, 3] + 0.096 * X_WE[:3, 2]  # the centre: the undeflected tip 4 mm inside the sphere
     cfg = CellConfig(plate="fixed", robot2=False, backend=backend,
                      workpiece=WorkpieceModel("sphere", radius_m=0.1, X_WP=X_WP))
     cell = Cell(cfg, robot1=robot, home_q1=q0, seed=3)
@@ -215,3 +215,24 @@ def test_compiled_substeps_give_the_python_loops_states_for_a_7_joint_arm(tmp_pa
     assert fast[:, -2].max() > 0  # in contact
     assert all(np.array_equal(cell.counters[k], ref.counters[k]) for k in ref.counters)
     assert np.array_equal(fast, slow), np.abs(fast - slow).max()
+
+
+@needs_erd
+def test_two_7_joint_arms_hold_their_homes(tmp_path):
+    """Robot 2 a Panda too: its joint hold (6 default gains spread over 7 joints) keeps it at home."""
+    r1 = urdf_robot("panda", tmp_path, spring_ball_tool(), meshes=False)
+    path = _urdf("panda", tmp_path)
+    X_WB2 = np.eye(4)
+    X_WB2[:3, 3] = (1.0, 0.0, 0.0)
+    r2 = Robot.from_urdf(path, name="panda2", X_WB=X_WB2, tool=gripper_tool())
+    q0 = np.array([0.0, 0.3, 0.0, -1.8, 0.0, 2.0, 0.7])
+    cell = Cell(CellConfig(plate="none"), robot1=r1, robot2=r2, home_q1=q0, home_q2=q0)
+    assert cell.read().q2.shape == (7,) and cell.counters["tau2_saturated"].shape == (7,)
+    cell.hold_robot2()
+    hold1 = cell.joint_hold(1, q0)
+    for _ in range(100):
+        cell.write(hold1(cell.read().q1))
+        cell.step()
+    t = cell.truth()
+    assert np.abs(t.q2 - q0).max() < 2e-3 and np.abs(t.q1 - q0).max() < 2e-3
+    assert not cell.warnings()

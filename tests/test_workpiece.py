@@ -14,7 +14,7 @@ import pytest
 from compliant.errors import ConfigError
 from compliant.model.rx160 import rx160, rx160l
 from compliant.sim import Cell, CellConfig, CellGeometry, build_scene
-from compliant.sim.geometry import Q1_SEED, flange_target, home_q1, solve_ik
+from compliant.sim.geometry import Q1_SEED, flange_target, home_q1, home_q2, solve_ik
 from compliant.sim.workpiece import WorkpieceModel
 
 R_TOOL_TO_P = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # R_EP: y_P along the tool axis z_E
@@ -37,17 +37,19 @@ def test_curved_inertials_and_frames():
     b = cyl.body_from_back(plate)
     m = 200.0 * np.pi * 0.12**2 * 0.4
     assert b.mass == pytest.approx(m) and b.mass == pytest.approx(3.62, abs=0.01)
-    np.testing.assert_allclose(b.com, [0.0, -0.12, 0.0])  # the axis, R in front of the back point
+    np.testing.assert_allclose(b.com, [0.0, -0.12, 0.0])  # the axis, R in front of the back point (the pad)
     np.testing.assert_allclose(np.diag(b.I), [m * (3 * 0.0144 + 0.16) / 12] * 2 + [0.5 * m * 0.0144])
     sph = WorkpieceModel("sphere", radius_m=0.15)
     np.testing.assert_allclose(sph.body_from_back(plate).I, np.eye(3) * 0.4 * sph.mass_kg * 0.15**2)
-    assert sph.depth(plate) == 0.3 and WorkpieceModel().depth(plate) == plate.thickness_m
+    assert sph.back_y(plate) == 0.15 and WorkpieceModel().back_y(plate) == plate.thickness_m
+    np.testing.assert_array_equal(sph.X_P_pad(plate)[:3, 3], [0.0, 0.15, 0.0])
+    np.testing.assert_array_equal(cyl.front_point_P(), [0.0, -0.12, 0.0])
     # outward normals in W: a sphere's radial, a cylinder's radial and normal to its axis
     X = np.eye(4)
-    X[:3, 3] = (1.0, 0.0, 0.0)
-    n = sph.normal_W(X, [1.1, 0.15, 0.0], plate)  # centre at (1, 0.15, 0)
+    X[:3, 3] = (1.0, 0.0, 0.0)  # P: the sphere's centre, the cylinder's axis point
+    n = sph.normal_W(X, [1.1, 0.0, 0.0], plate)
     np.testing.assert_allclose(n, [1.0, 0.0, 0.0], atol=1e-15)
-    n = cyl.normal_W(X, [1.0, 0.0, 0.3], plate)  # beside the front line, 0.3 up the axis
+    n = cyl.normal_W(X, [1.0, -0.12, 0.3], plate)  # on the front line, 0.3 up the axis
     np.testing.assert_allclose(n, [0.0, -1.0, 0.0], atol=1e-15)
 
 
@@ -78,13 +80,16 @@ def _ball_contact(cell):
 
 
 def _fixed_cell(shape: str, offset_P=(0.0, 0.0, 0.0), depth=0.005):
-    """Robot 1 (RX160, spring tool) at its home, the work-piece fixed with its front point `depth` inside the tip."""
+    """Robot 1 (RX160, spring tool) at its home, the work-piece fixed with its front point `depth` inside the tip.
+
+    offset_P moves the piece in P from there; P is the centre (axis point), R = 0.1 m behind the front point.
+    """
     geom = CellGeometry()
     q1 = home_q1(geom, rx160())
     X_WE = rx160().fkine(q1, "tip")
     X_WP = np.eye(4)
     X_WP[:3, :3] = X_WE[:3, :3] @ R_TOOL_TO_P
-    X_WP[:3, 3] = X_WE[:3, 3] - depth * X_WE[:3, 2] + X_WP[:3, :3] @ np.asarray(offset_P, float)
+    X_WP[:3, 3] = X_WE[:3, 3] - depth * X_WE[:3, 2] + X_WP[:3, :3] @ (np.array([0.0, 0.1, 0.0]) + offset_P)
     wp = WorkpieceModel(shape, radius_m=0.1, length_m=0.3, X_WP=X_WP)
     cfg = CellConfig(plate="fixed", robot2=False, gravity=False, workpiece=wp)
     return Cell(cfg, home_q1=q1), wp, X_WP
@@ -129,15 +134,17 @@ def test_held_curved_piece_deflects_its_pad_by_force_over_stiffness(shape):
     geom = CellGeometry()
     wp = WorkpieceModel(shape, radius_m=0.08, length_m=0.3, density_kgpm3=1400.0)  # [est] solid POM: 3.0 / 8.4 kg
     depth = 0.005
-    # the front point at rest (no pad deflection; gravity off): the pad where the plate's is, the piece in front
-    X_W_front = geom.X_WP() @ geom.X_P_pad() @ np.linalg.inv(wp.X_P_pad(geom.plate))
+    # at rest (no pad deflection; gravity off): the pad where the plate's is, the piece in front of it
+    X_WP = geom.X_WP() @ geom.X_P_pad() @ np.linalg.inv(wp.X_P_pad(geom.plate))
+    X_W_front = X_WP.copy()
+    X_W_front[:3, 3] = X_WP[:3, :3] @ wp.front_point_P() + X_WP[:3, 3]
     X_WE = np.eye(4)
     X_WE[:3, :3] = X_W_front[:3, :3] @ R_TOOL_TO_P.T
     X_WE[:3, 3] = X_W_front[:3, 3] + depth * X_W_front[:3, 1]
     r1 = rx160()
     q1 = solve_ik(r1, flange_target(r1, X_WE), Q1_SEED)
     cell = Cell(CellConfig(plate="held", gravity=False, workpiece=wp), home_q1=q1)
-    np.testing.assert_allclose(cell.plate_pose(), X_W_front, atol=1e-6)
+    np.testing.assert_allclose(cell.plate_pose(), X_WP, atol=1e-6)
     cell.hold_robot2()
     t = _hold_and_settle(cell, q1, 500)
     assert t.in_contact and t.deflection > 0.002
@@ -158,3 +165,25 @@ def test_a_held_piece_too_light_for_the_timestep_is_refused():
     with pytest.raises(ConfigError, match="rings on its pad at up to .* rad/s, too fast for timestep_s = 0.001"):
         build_scene(CellConfig(workpiece=light), rx160(), rx160l())
     build_scene(CellConfig(timestep_s=0.0002, control_period_s=0.004, workpiece=light), rx160(), rx160l())
+
+
+def test_given_homes_carry_the_held_plate_as_the_layout_homes_do():
+    geom = CellGeometry()
+    ref = Cell(CellConfig())
+    cell = Cell(CellConfig(), home_q1=home_q1(geom, rx160()), home_q2=home_q2(geom, rx160l()))
+    a, b = ref.plate_load_F(), cell.plate_load_F()
+    assert a.mass == b.mass
+    np.testing.assert_allclose(b.com, a.com, atol=1e-7)  # the IK's residual (1e-8 tolerance) apart
+    np.testing.assert_allclose(b.I, a.I, atol=1e-7)
+    np.testing.assert_array_equal(cell.home_q2, ref.home_q2)
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "sphere"])
+def test_default_fixed_piece_puts_its_front_point_at_the_work_point(shape):
+    wp = WorkpieceModel(shape)
+    cell = Cell(CellConfig(plate="fixed", robot2=False, workpiece=wp))  # the layout's home, 3 cm standoff
+    X = cell.plate_pose()
+    geom = cell.config.geometry
+    np.testing.assert_allclose(X[:3, :3] @ wp.front_point_P() + X[:3, 3], geom.p_work, atol=1e-12)
+    np.testing.assert_allclose(X[:3, :3], geom.X_WP()[:3, :3], atol=1e-12)
+    assert not cell.truth().in_contact

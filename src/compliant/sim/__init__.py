@@ -7,7 +7,7 @@
 
 Modules: `config` (CellConfig), `geometry` (CellGeometry, home poses, IK),
 `scene` (MJCF generation with MjSpec), `tool` (spring tool split and table),
-`plate` (plate and pad), `sensors` (encoders, F/T), `forces` (per-step
+`plate` (plate and pad), `workpiece` (plate, cylinder or sphere), `sensors` (encoders, F/T), `forces` (per-step
 friction correction and spring), `hold` (robot-2 joint hold), `cell` (Cell).
 """
 
@@ -27,6 +27,7 @@ from .plate import PadModel, PlateModel
 from .scene import arm_spec, build_scene
 from .sensors import FT_RANGE, FT_RESOLUTION, EncoderConfig, Encoders, FTSample, FTSensor, FTSensorConfig
 from .tool import SpringTable, SpringToolModel, split_tool
+from .workpiece import WorkpieceModel
 
 __all__ = [
     "FT_RANGE",
@@ -48,6 +49,7 @@ __all__ = [
     "SpringTable",
     "SpringToolModel",
     "Truth",
+    "WorkpieceModel",
     "arm_spec",
     "build_scene",
     "home_q1",

@@ -369,7 +369,7 @@ def _add_plate(spec, parent, X_parent_pad, plate: PlateModel, joints, stiffness=
     g.conaffinity = 0
     g.mass = 0.0
     g.rgba = [0.75, 0.6, 0.4, 1]
-    body.add_site(name="plate_front", pos=[0, -wp.depth(plate), 0])
+    body.add_site(name="plate_front", pos=[0, -wp.back_y(plate), 0])  # frame P (the plate: its front-face centre)
     body.add_site(name="plate_pad")
     return body
 

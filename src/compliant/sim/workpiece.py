@@ -4,22 +4,26 @@
     WorkpieceModel("cylinder", radius_m=0.12, length_m=0.4)
     WorkpieceModel("sphere", radius_m=0.15, X_WP=X)    # fixed with its front point at X (4, 4) in W
 
-Frames, for every shape (`CellGeometry` names them for the plate):
+Frames, for every shape (as `compliant.trajectory.surface` charts them, so a
+surface path in P runs on the simulated piece):
 
-- P, the work-piece frame, at its *front point*: the surface point facing
-  robot 1, with -y_P the outward surface normal there. Plate: the front-face
-  centre. Cylinder: axis along z_P, the front point on the surface line
-  nearest robot 1, the axis at (0, R, 0) in P. Sphere: centre at (0, R, 0).
+- P, the work-piece frame. Plate: at the front-face centre, -y_P the outward
+  normal there (`CellGeometry`). Cylinder: on its axis (z_P), mid-length.
+  Sphere: at its centre. The front point, the surface point facing robot 1
+  with -y_P its outward normal, is (0, -R, 0) in P for both; the scene's
+  `plate_front` site is P itself (the front-face centre only for the plate).
 - pad, the body frame of the work-piece in the scene (the `plate_pad` site),
-  at its back point (0, depth, 0) in P, axes of P: depth = thickness (plate)
-  or 2 R (cylinder, sphere). Held, the soft pad (`PadModel`) sits there
-  between the piece and robot 2's gripper bracket, exactly as for the plate
-  (the pad is modelled by its stiffness only; a flat pad on a curved back is
-  a simplification: its contact patch is not modelled).
+  at its back point (0, b, 0) in P, axes of P: b = thickness (plate) or R
+  (cylinder, sphere). Held, the soft pad (`PadModel`) sits there between the
+  piece and robot 2's gripper bracket, exactly as for the plate (the pad is
+  modelled by its stiffness only; a flat pad on a curved back is a
+  simplification: its contact patch is not modelled).
 
 Mounting (`CellConfig.plate`): "held" by robot 2 through the pad at the
 grip of `CellGeometry` (`X_pad_G`), "fixed" in the world with P at `X_WP`
-(None: `CellGeometry.X_WP()`, the thesis plate's rest pose), or "none".
+(None: the front point where the thesis plate's front-face centre rests,
+`CellGeometry.X_WP()`, with the plate's axes: the layout's homes then stand
+off any shape as they do the plate), or "none".
 
 [est] Cylinder and sphere: solid bodies of the plate's sandwich-panel
 density (200 kg/m^3) by default: the 0.12 m x 0.4 m cylinder weighs 3.6 kg
@@ -80,9 +84,13 @@ class WorkpieceModel:
                 raise ConfigError(f"WorkpieceModel.X_WP = {np.round(X, 4).tolist()} is invalid; valid: None or a (4, 4) rigid transform")
             object.__setattr__(self, "X_WP", tuple(tuple(float(v) for v in row) for row in X))
 
-    def depth(self, plate: PlateModel) -> float:
-        """Front point to back point along y_P [m]: the plate's thickness or the diameter."""
-        return plate.thickness_m if self.shape == "plate" else 2.0 * self.radius_m
+    def back_y(self, plate: PlateModel) -> float:
+        """y_P of the back point (the pad) [m]: the plate's thickness or the radius."""
+        return plate.thickness_m if self.shape == "plate" else self.radius_m
+
+    def front_point_P(self) -> np.ndarray:
+        """(3,) the front point in P: the origin (plate) or (0, -R, 0)."""
+        return np.zeros(3) if self.shape == "plate" else np.array([0.0, -self.radius_m, 0.0])
 
     @property
     def mass_kg(self) -> float:
@@ -93,7 +101,7 @@ class WorkpieceModel:
         return self.density_kgpm3 * 4.0 / 3.0 * np.pi * r**3
 
     def body_from_back(self, plate: PlateModel) -> Body:
-        """Inertial in the pad frame (origin at the back point, axes of P)."""
+        """Inertial in the pad frame (origin at the back point, axes of P): the centre R in front of it."""
         if self.shape == "plate":
             return plate.body_from_back()
         m, r = self.mass_kg, self.radius_m
@@ -105,11 +113,15 @@ class WorkpieceModel:
 
     def X_P_pad(self, plate: PlateModel) -> np.ndarray:
         """The pad frame (back point) in P."""
-        return _translate_y(self.depth(plate))
+        return _translate_y(self.back_y(plate))
 
-    def fixed_pose(self, X_WP_default: np.ndarray) -> np.ndarray:
-        """(4, 4) pose of P when fixed: X_WP, or the geometry's default."""
-        return np.asarray(X_WP_default if self.X_WP is None else self.X_WP, dtype=float)
+    def fixed_pose(self, X_W_front: np.ndarray) -> np.ndarray:
+        """(4, 4) pose of P when fixed: X_WP, or the one that puts the front point at X_W_front (the plate's P)."""
+        if self.X_WP is not None:
+            return np.asarray(self.X_WP, dtype=float)
+        X = np.array(X_W_front, dtype=float)
+        X[:3, 3] -= X[:3, :3] @ self.front_point_P()
+        return X
 
     def normal_W(self, X_WP: np.ndarray, p_W, plate: PlateModel) -> np.ndarray:
         """(3,) outward unit surface normal at the surface point nearest p_W, the piece at X_WP (W)."""
@@ -119,7 +131,7 @@ class WorkpieceModel:
         if self.shape == "plate":
             n = np.array([0.0, -1.0, 0.0])
         else:
-            d = p - np.array([0.0, self.radius_m, 0.0])
+            d = p.copy()  # from the centre (sphere) or the axis (cylinder)
             if self.shape == "cylinder":
                 d[2] = 0.0
             n = d / np.linalg.norm(d)
