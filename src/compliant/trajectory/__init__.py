@@ -13,7 +13,9 @@ Modules: `polynomial` (Cubic, Quintic, Trapezoid, minimum time), `joint`
 EulerInterp, FixedOrientation), `pose` (PoseTrajectory), `frames`
 (transformed), `task_to_joint` (to_joint_space), `force` (ConstantForce,
 RampForce, SmoothForce), `sequence` (Sequence), `base` (contract, Hold,
-Reseeded).
+Reseeded), `surface` (Plane, Cylinder, Sphere: work-piece surfaces charted by
+(u, v) with the compliance frame on them), `surface_path` (SurfaceCircle,
+SurfaceLine, SurfacePolyline, SurfaceSpline, SurfaceTrajectory).
 """
 
 from .base import Hold, Reseeded, Trajectory, VectorTrajectory
@@ -34,6 +36,15 @@ from .polynomial import (
 )
 from .pose import PoseTrajectory
 from .sequence import Sequence
+from .surface import Cylinder, Plane, Sphere, Surface
+from .surface_path import (
+    SurfaceCircle,
+    SurfaceLine,
+    SurfacePolyline,
+    SurfaceSample,
+    SurfaceSpline,
+    SurfaceTrajectory,
+)
 from .task_to_joint import to_joint_space
 from .via import LinearParabolicBlend, SplineTrajectory
 
@@ -47,4 +58,6 @@ __all__ = [
     "OrientationSlerp", "EulerInterp", "FixedOrientation", "right_jacobian",
     "PoseTrajectory", "transformed", "to_joint_space",
     "ConstantForce", "RampForce", "SmoothForce", "Sequence",
+    "Surface", "Plane", "Cylinder", "Sphere",
+    "SurfaceCircle", "SurfaceLine", "SurfacePolyline", "SurfaceSpline", "SurfaceTrajectory", "SurfaceSample",
 ]
