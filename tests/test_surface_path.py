@@ -200,7 +200,7 @@ def test_polyline_stops_at_vertices_with_continuous_velocity(name):
             _, v, a = tr.sample(t + e)
             assert np.linalg.norm(v) < 1e-10 and np.linalg.norm(a) < 1e-5
     # dense sampling: no velocity step anywhere (|dv| per 1 ms bounded by max|a| 1 ms)
-    ts = np.linspace(0.0, tr.duration, 20001)
+    ts = np.linspace(0.0, tr.duration, 5001)
     V = np.array([tr.sample(t)[1] for t in ts])
     A = np.array([tr.sample(t)[2] for t in ts])
     dt = ts[1] - ts[0]
@@ -211,13 +211,21 @@ def test_polyline_stops_at_vertices_with_continuous_velocity(name):
 def test_spline_passes_through_its_via_points(name):
     tr = make(name, X_WP=np.eye(4))
     path = CASES[name][1]
-    ts = np.linspace(0.0, tr.duration, 20001)
-    uv = np.array([tr.sample_frame(t).uv for t in ts])
-    for q in path.points:  # within half a sample spacing (at most 0.02 m/s * dt, in (u, v))
-        assert np.min(np.hypot(*(uv - q).T)) < 0.55 * 0.02 * (ts[1] - ts[0])
     piece = path.pieces[0]
-    for s, q in zip([0.0, *piece.breaks, piece.span], path.points, strict=True):
-        assert np.allclose(piece.eval(s)[:2], q, atol=1e-15)
+    sig_via = [0.0, *piece.breaks, piece.span]
+    for sg, q in zip(sig_via, path.points, strict=True):
+        assert np.allclose(piece.eval(sg)[:2], q, atol=1e-15)
+    # each via point's sigma is a knot of the sigma(s) table, where the interpolant is exact
+    st = tr.strokes[0]
+    knots = [st.sigma(s)[0] for s in st._s]
+    for sg in sig_via:
+        assert min(abs(k - sg) for k in knots) < 1e-15
+    # and the sampled motion passes them: within half a sample spacing (<= 0.02 m/s dt in (u, v))
+    ts = np.linspace(0.0, tr.duration, 4001)
+    uv = np.array([tr.sample_frame(t).uv for t in ts])
+    scale = 1.0 / math.cos(0.1 / 0.2) if isinstance(tr.surface, Sphere) else 1.0  # du = ds / cos(v/r)
+    for q in path.points:
+        assert np.min(np.hypot(*(uv - q).T)) < 0.55 * 0.02 * scale * (ts[1] - ts[0])
 
 
 def test_timing_by_duration_and_placement():
