@@ -483,7 +483,8 @@ class SurfaceTrajectory(VectorTrajectory):
             pd = [pd[i] + d * wy[i] for i in (0, 1, 2)]
             pdd = [pdd[i] + d * (ya[i] + wwy[i]) for i in (0, 1, 2)]
         # one product maps all to W: rows p, pd, pdd, w, wd and x_C, y_C, z_C (R_WC = R_WP R_PC)
-        out = np.array((p, pd, pdd, w, wd, *zip(*Rc))) @ self._RT  # (8, 3)
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = Rc
+        out = np.array((*p, *pd, *pdd, *w, *wd, x0, x1, x2, y0, y1, y2, z0, z1, z2)).reshape(8, 3) @ self._RT
         out[0] += self._o
         return SurfaceSample(out[0], out[1], out[2], out[5:].T.copy(), out[3], out[4], (u, v))
 
