@@ -90,7 +90,7 @@ PYBIND11_MODULE(_native, m) {
                T.update(q, qd, &f);
              }
            })
-      .def("solve_J", [](Terms& T, const V6& b) { return Vec6(T.solve_J(b)); })
+      .def("solve_J", [](Terms& T, const V6& b) { return Vec(T.solve_J(b)); })
       .def("M_times",
            [](const Terms& T, const CRefV& y, py::object add) {
              Vec out = T.M_times(y);

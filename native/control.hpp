@@ -208,8 +208,9 @@ class Terms {
 
   // one Pinocchio pass at (q, qd); f_e (or nullptr) sets the spring tool's length
   void update(const CRefV& q_in, const CRefV& qd_in, const Vec6* f_e);
-  // J^-1 b by LU; damped least squares when the smallest pivot is below sing_tol times the largest
-  Vec6 solve_J(const Vec6& b);
+  // J^-1 b by LU; damped least squares when the smallest pivot is below sing_tol times the largest.
+  // n > 6: J^+ b = M^-1 J^T (J M^-1 J^T)^-1 b (dynamically consistent), the same fallback near singularities
+  VecN solve_J(const Vec6& b);
   Vec M_times(const CRefV& y) const { return M.selfadjointView<Eigen::Upper>() * y; }
   RMat4 frame_pose(int k);  // pose of frames[k] at the state of the last update (task mode)
 
@@ -230,6 +231,7 @@ class Terms {
   std::unique_ptr<Pin> pin_;
   Eigen::Index n_ = 0;
   Mode mode_;
+  VecN solve_redundant(const Vec6& b);
   double sing_tol_, lam2_;
   py::dict keep_;
   bool has_tip_ = false;

@@ -191,13 +191,44 @@ struct TaskOpts {
 
 TaskOpts task_opts(bool rotvec, double switch_below, double dt) { return TaskOpts{rotvec, switch_below, dt}; }
 
-// tau = M J^-1 (w - J_dot qd) + h  (eqs. 3.5, 3.11, 3.16)
-inline VecN tau_from_accel(Terms& T, const Vec6& w, const VecN& h) {
-  const Vec6 y = T.solve_J(w - T.Jdqd);
-  VecN tau = h;
-  tau.noalias() += T.M.selfadjointView<Eigen::Upper>() * VecN(y);
-  return tau;
-}
+// The null-space posture of a redundant arm (control/nullspace.py, TaskSpaceController._joint_accel):
+// y = J^-1 b (off: n = 6), or y = u_0 + J^+ (b - J u_0), u_0 = K_P,ns (q_0 - q) - K_D,ns qd (n > 6).
+// q_0 is the controller's buffer (it takes the measured q at its first step), read every cycle.
+struct NullSpace {
+  bool ns_on = false;
+  VecN ns_kp, ns_kd;
+  py::object ns_q0_keep;
+  const double* ns_q0 = nullptr;
+  void posture(const CRefV& kp, const CRefV& kd, py::object q0) {
+    static PyObject* const what = PyUnicode_InternFromString("posture q0");
+    if (kp.size() != kd.size() || kp.size() < 7 || kp.size() > kMaxJoints)
+      throw std::invalid_argument("compiled null-space posture: kp and kd need one value per joint of a 7.." +
+                                  std::to_string(kMaxJoints) + "-joint arm");
+    ns_q0 = data_of(q0, 1, kp.size(), 0, 'C', false, what);
+    ns_q0_keep = q0;
+    ns_kp = kp;
+    ns_kd = kd;
+    ns_on = true;
+  }
+  VecN joint_accel(Terms& T, const Vec6& b) const {
+    if (!ns_on) return T.solve_J(b);
+    const Eigen::Index n = T.n();
+    if (n != ns_kp.size())
+      throw std::invalid_argument("compiled null-space posture: gains for " + std::to_string(ns_kp.size()) +
+                                  " joints, terms have " + std::to_string(n));
+    const Eigen::Map<const Vec> q0(ns_q0, n);
+    const VecN u0 = ns_kp.cwiseProduct(q0 - T.q) - ns_kd.cwiseProduct(T.qd);
+    const Vec6 Ju0 = T.J * u0;
+    return u0 + T.solve_J(b - Ju0);
+  }
+  // tau = M y + h, y = joint_accel(w - J_dot qd)  (eqs. 3.5, 3.11, 3.16)
+  VecN tau_from_accel(Terms& T, const Vec6& w, const VecN& h) const {
+    const VecN y = joint_accel(T, w - T.Jdqd);
+    VecN tau = h;
+    tau.noalias() += T.M.selfadjointView<Eigen::Upper>() * y;
+    return tau;
+  }
+};
 
 
 // ---------------------------------------------------------------------------- one cycle's inputs
@@ -246,8 +277,8 @@ struct TaskStart {
 
 std::optional<TaskStart> start(Terms& T, py::handle m, py::handle r, py::handle st, bool update, const TaskOpts& o,
                                bool need_fd, bool need_S) {
-  if (T.n() != 6) throw std::invalid_argument("compiled task-space law: terms of " + std::to_string(T.n()) +
-                                              " joints; J must be 6 x 6");
+  if (T.n() < 6) throw std::invalid_argument("compiled task-space law: terms of " + std::to_string(T.n()) +
+                                             " joints; J must have rank 6 (at least 6 joints)");
   if (!prepare(T, m, st, update, o, true)) return std::nullopt;
   std::optional<TaskStart> s(std::in_place, TaskStart{TaskIn(m, r, need_fd, need_S), Vec6(), Vec6()});
   if (!pose_error(s->in.p, s->in.R, T, o.rotvec, o.switch_below, s->e)) return std::nullopt;
@@ -258,7 +289,7 @@ std::optional<TaskStart> start(Terms& T, py::handle m, py::handle r, py::handle 
 // ---------------------------------------------------------------------------- the control laws
 // Each run() returns the torque (n,), or None when the Python step must take this cycle (the terms
 // are updated either way). The Python twin of each law is named beside it.
-class Parallel : public Own {  // eqs. 3.12-3.16, control/parallel.py
+class Parallel : public Own, public NullSpace {  // eqs. 3.12-3.16, control/parallel.py
  public:
   Parallel(py::object gains, bool rotvec, double switch_below, double dt)
       : gi_(impedance_gains(gains.attr("impedance"))), gf_(force_gains(gains.attr("force"))),
@@ -288,7 +319,7 @@ class Parallel : public Own {  // eqs. 3.12-3.16, control/parallel.py
   TaskOpts o_;
 };
 
-class Impedance : public Own {  // eq. 3.11, control/impedance.py
+class Impedance : public Own, public NullSpace {  // eq. 3.11, control/impedance.py
  public:
   Impedance(py::object gains, bool rotvec, double switch_below, double dt)
       : g_(impedance_gains(gains)), o_(task_opts(rotvec, switch_below, dt)) {}
@@ -309,7 +340,7 @@ class Impedance : public Own {  // eq. 3.11, control/impedance.py
   TaskOpts o_;
 };
 
-class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
+class Hybrid : public Own, public NullSpace {  // eqs. 3.4-3.6, control/hybrid.py
  public:
   Hybrid(py::object gains, bool jdot_selected, bool rotvec, double switch_below, double dt)
       : kp_(gains.attr("motion").attr("kp").cast<Vec6>()), kd_(gains.attr("motion").attr("kd").cast<Vec6>()),
@@ -326,9 +357,9 @@ class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
     auto i_f_held = state_vec(st, N().i_f, 6);
     auto& i_f = i_f_held.v;
     const Vec6 uC = C.toC(in.a) + kp_.cwiseProduct(C.toC(e)) + kd_.cwiseProduct(C.toC(ed));  // eq. 3.5
-    Vec6 y;
-    if (jdot_selected_) y = T.solve_J(C.toW(S.cwiseProduct(uC - C.toC(T.Jdqd))));
-    else y = T.solve_J(C.toW(S.cwiseProduct(uC)) - T.Jdqd);
+    VecN y;
+    if (jdot_selected_) y = joint_accel(T, C.toW(S.cwiseProduct(uC - C.toC(T.Jdqd))));
+    else y = joint_accel(T, C.toW(S.cwiseProduct(uC)) - T.Jdqd);
     const Vec6 fd = C.toC(in.f_d);
     const Vec6 ef = fd - C.toC(in.f_e);
     integrate(i_f, o_.dt, nS.cwiseProduct(ef), gf_.lim, gf_.clamped);  // eq. 3.6
@@ -336,7 +367,7 @@ class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
                                    gf_.kfd.cwiseProduct(C.toC(T.V)));
     VecN h = comp.torque(T, in.f_e);
     h.noalias() += T.J.transpose() * C.toW(F);
-    h.noalias() += T.M.selfadjointView<Eigen::Upper>() * VecN(y);
+    h.noalias() += T.M.selfadjointView<Eigen::Upper>() * y;
     count_step(st);
     return out(h);
   }
@@ -348,7 +379,7 @@ class Hybrid : public Own {  // eqs. 3.4-3.6, control/hybrid.py
   TaskOpts o_;
 };
 
-class Force : public Own {  // eq. 3.3, control/force.py
+class Force : public Own, public NullSpace {  // eq. 3.3, control/force.py
  public:
   Force(py::object gains, double dt) : g_(force_gains(gains)), o_(task_opts(false, 0.0, dt)) {}
   py::object run(Terms& T, const Comp& comp, py::handle m, py::handle r, py::handle st, bool update) const {
@@ -373,7 +404,7 @@ class Force : public Own {  // eq. 3.3, control/force.py
 };
 
 // task PID (eq. 3.2 through J^T, control/task_pid.py) and task computed torque (control/computed_torque.py)
-class TaskPD : public Own {
+class TaskPD : public Own, public NullSpace {
  public:
   TaskPD(py::object gains, bool computed_torque, bool rotvec, double switch_below, double dt)
       : g_(pid_gains(gains)), ct_(computed_torque), o_(task_opts(rotvec, switch_below, dt)) {}
@@ -467,6 +498,7 @@ template <class Law>
 void bind_law(py::class_<Law>& c) {
   c.def("run", &Law::run)
       .def("own", &Law::own)
+      .def("posture", &Law::posture)
       .def("run_own", [](const Law& k, py::handle m, py::handle r, py::handle st) {
         if (k.T == nullptr || k.C == nullptr) throw std::logic_error("run_own before own(terms, comp)");
         return k.run(*k.T, *k.C, m, r, st, true);

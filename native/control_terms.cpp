@@ -223,18 +223,43 @@ void Terms::update(const CRefV& q_in, const CRefV& qd_in, const Vec6* f_e) {
   g = data_.g;
 }
 
-Vec6 Terms::solve_J(const Vec6& b) {
+VecN Terms::solve_J(const Vec6& b) {
+  if (n_ > 6) return solve_redundant(b);
   const Mat6 Jm = J;
   Eigen::PartialPivLU<Mat6> lu(Jm);
   const Vec6 d = lu.matrixLU().diagonal().cwiseAbs();
   if (d.minCoeff() > sing_tol_ * d.maxCoeff()) {
     singular = false;
-    return lu.solve(b);
+    const Vec6 x = lu.solve(b);  // evaluated as a Vec6, as before n > 6 was held: the same arithmetic
+    return x;
   }
   singular = true;
   Mat6 A = Jm * Jm.transpose();
   A.diagonal().array() += lam2_;
-  return Jm.transpose() * A.llt().solve(b);
+  const Vec6 x = Jm.transpose() * A.llt().solve(b);
+  return x;
+}
+
+// control/terms.py ModelTerms._solve_redundant: Cholesky of M (upper triangle) and of J M^-1 J^T
+VecN Terms::solve_redundant(const Vec6& b) {
+  using MatN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxJoints, kMaxJoints>;
+  using MatN6 = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxJoints, 6>;
+  const MatN Mu = M;
+  Eigen::LLT<MatN, Eigen::Upper> llt(Mu);
+  if (llt.info() == Eigen::Success) {
+    const MatN6 X = llt.solve(J.transpose());  // M^-1 J^T
+    const Mat6 A = J * X;                        // J M^-1 J^T
+    Eigen::LLT<Mat6, Eigen::Upper> lltA(A);
+    const Vec6 d = Mat6(lltA.matrixU()).diagonal().cwiseAbs();
+    if (lltA.info() == Eigen::Success && d.minCoeff() > sing_tol_ * d.maxCoeff()) {
+      singular = false;
+      return X * lltA.solve(b);
+    }
+  }
+  singular = true;
+  Mat6 A = J * J.transpose();
+  A.diagonal().array() += lam2_;
+  return J.transpose() * A.llt().solve(b);
 }
 
 RMat4 Terms::frame_pose(int k) {

@@ -16,6 +16,9 @@ parallel position/force     `ParallelControl`                        eqs. 3.12-3
 phase-1 approach (ours)     `ApproachControl` (wraps a motion law)   extends 3.4-3.5, 3.16
 ==========================  =======================================  ==================
 
+Redundant arms (n > 6): the laws through J^-1 take the dynamically consistent
+J^+ and a null-space posture term, `NullSpacePosture` (`control.nullspace`).
+
 Signs: f_e is exerted BY the tip on the environment; +J^T f_e is part of
 h_hat; S = 1 on motion axes, 0 on force axes of the compliance frame.
 """
@@ -39,6 +42,7 @@ from .gains import (
 from .hybrid import HybridControl
 from .impedance import ImpedanceControl
 from .joint_pid import JointPID
+from .nullspace import NullSpacePosture
 from .parallel import ParallelControl
 from .safety import SafetyEvent, SafetyLimits, SafetySupervisor, TripReason
 from .switching import BumplessSwitch, hold_reference
@@ -49,7 +53,7 @@ from .tuning import AxisTuning, TuningWarning, contact_axis, impedance_axes, pd_
 __all__ = [
     "ApproachControl", "AxisTuning", "BumplessSwitch", "Compensation", "Controller", "ControllerState",
     "ForceControl", "ForceGains", "HybridControl", "HybridGains", "IMPEDANCES", "ImpedanceControl", "ImpedanceGains",
-    "JointComputedTorque", "JointPID", "Measurement", "ModelTerms", "PIDGains", "ParallelControl",
+    "JointComputedTorque", "JointPID", "Measurement", "ModelTerms", "NullSpacePosture", "PIDGains", "ParallelControl",
     "ParallelGains", "PoseError", "Reference", "SafetyEvent", "SafetyLimits", "SafetySupervisor",
     "TABLE_4_1", "TABLE_4_2", "TaskComputedTorque", "TaskPID", "TaskToJoint", "TripReason", "TuningWarning",
     "contact_axis", "force_integral_seed", "hold_reference", "impedance_axes", "pd_axes", "table_4_3",

@@ -26,6 +26,11 @@ model in the loop (x = x_d, qd = J^-1 v_d) the closed approach axis is
 
     e''' + k_D e'' + k_P e' + k_I e = 0,    stable for k_D k_P > k_I (Routh).
 
+On a redundant arm (n > 6) J^-1 is the law's J^+ (`control.nullspace`):
+qd_d = J^+ v_d and the integral's acceleration J^+ [n a_I; 0] carry no
+posture term (the law's own step holds it; adding it here would count it
+twice).
+
 Phase 3 never runs this: the runner hands over to the contact law at the
 contact flag (the approach's integral stays behind; `reset` clears it when
 an approach begins) and `BumplessSwitch` removes the torque difference as

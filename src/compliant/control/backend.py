@@ -9,7 +9,7 @@ by the `backend` option ("auto": compiled when built and the robot fits).
 (`_step_compiled`) when there is a kernel, else to the Python path
 (`_step_python`). It rebinds only when told: `set_gains(g)` (also what
 assigning `law.gains` does) and `configure(period_s=..., pose_error=...,
-comp=..., terms=..., jdot_selected=...)`, the inputs a kernel copies when it
+comp=..., terms=..., jdot_selected=..., posture=...)`, the inputs a kernel copies when it
 is built. Assign them any other way after construction and the kernel would
 not see it.
 
@@ -30,7 +30,7 @@ from . import native
 from .terms import JointTerms, ModelTerms
 
 #: controller attributes a compiled kernel copies when it is built (with the gains): change them with `configure`
-KERNEL_INPUTS = frozenset(("period_s", "pose_error", "comp", "terms", "jdot_selected"))
+KERNEL_INPUTS = frozenset(("period_s", "pose_error", "comp", "terms", "jdot_selected", "posture"))
 
 
 class LawBackend:

@@ -7,7 +7,17 @@ Its `step` reads like its equation, built from:
 
 * `_update(m)`            -> ModelTerms at (q, qd, f_e)
 * `_errors(T, r)`         -> e = x_d - x (6,) and ed = v_d - V (6,), in W
-* `_tau_from_accel(T, w, h)` -> M J^-1 (w - J_dot qd) + h       (eqs. 3.5, 3.11, 3.16)
+* `_joint_accel(T, b)`     -> y = J^-1 b (n = 6), or J^+ b + N u_0 (n > 6)
+* `_tau_from_accel(T, w, h)` -> M y + h with y = `_joint_accel(T, w - J_dot qd)`  (eqs. 3.5, 3.11, 3.16)
+
+Redundant arms (n > 6): the laws that resolve a task acceleration (hybrid,
+impedance, parallel, task computed torque) take J^+, the dynamically
+consistent inverse, and a null-space posture term, both in the one place
+`_joint_accel` (`control.nullspace`: the equation, the defaults, why).
+`posture` ("auto", None, a `NullSpacePosture` or a dict kp, kd, q0) is set at
+construction or with ``configure(posture=...)``; `set_posture_reference(q0)`
+moves q_0 without a rebuild. The J^T laws (task PID, explicit force) have no
+null-space term and refuse a redundant arm.
 
 With the compiled backend (`control.native`, the default when built) the
 terms are a `NativeModelTerms` and each law's `step` is bound, at
@@ -26,6 +36,7 @@ from .base import ControllerState, check_period, reset_state
 from .compensation import Compensation
 from .frames import PoseError, rot6
 from .native import NativeModelTerms
+from .nullspace import check_posture, joint_accel, posture_accel
 from .terms import ModelTerms
 
 
@@ -34,14 +45,24 @@ class TaskSpaceController(LawBackend):
 
     #: the law needs only pose, J, V and g (task PID through J^T): cheaper compiled terms when h_hat allows
     POSE_TERMS = False
+    #: the law resolves a task acceleration through J^-1 / J^+, so it holds a null-space posture on a redundant arm
+    REDUNDANT = True
 
     def __init__(self, robot, *, frame: str = "tip", compensation: Compensation | None = None,
                  orientation: str = "euler", period_s: float = 0.004, spring_tool: bool | None = None,
-                 backend: str = "auto"):
+                 backend: str = "auto", posture="auto"):
         self.robot = robot
         self.n = robot.n
-        if robot.n != 6:
-            raise ConfigError(f"task-space control needs a 6-joint arm (J square), {robot.name} has {robot.n}")
+        if robot.n < 6:
+            raise ConfigError(f"task-space control needs at least 6 joints (J of rank 6), {robot.name} has {robot.n}")
+        if robot.n > 6 and not self.REDUNDANT:
+            raise ConfigError(f"{type(self).__name__} acts through J^T with no null-space term, so the self-motion of "
+                              f"the {robot.n}-joint {robot.name} would be undamped; use a law through J^+ "
+                              f"(HybridControl, ImpedanceControl, ParallelControl, TaskComputedTorque)")
+        self.posture = check_posture(posture, robot)
+        self._q0 = np.zeros(self.n)  # q_0 in use (the compiled kernel reads this buffer)
+        self._posture_set = None
+        self._posture_changed()
         self.comp = Compensation(robot) if compensation is None else compensation
         if not isinstance(self.comp, Compensation):
             raise ConfigError(f"compensation must be a Compensation, got {type(self.comp).__name__}")
@@ -61,6 +82,9 @@ class TaskSpaceController(LawBackend):
         return native.terms_mode_for(comp, task=True) if self.POSE_TERMS else "task"
 
     def _inputs_changed(self) -> None:
+        if self.posture is not self._posture_set:
+            object.__setattr__(self, "posture", check_posture(self.posture, self.robot))
+            self._posture_changed()
         # a new comp may need more of the terms than the old (C qd, J^T f_e): the law's own terms follow it
         mode = self._terms_mode(self.comp)
         if mode != self._mode and self.terms is self._own_terms:
@@ -77,6 +101,8 @@ class TaskSpaceController(LawBackend):
             return None
         k = native.kernel(name, *pre, *(args if pose else args[2:]))
         k.own(self.terms, self._ncomp)
+        if self.posture is not None:
+            k.posture(self.posture.kp, self.posture.kd, self._q0)
         self._run_own = k.run_own  # the common call: own terms, updated from m
         return k
 
@@ -108,8 +134,41 @@ class TaskSpaceController(LawBackend):
         raise NotImplementedError
 
     def reset(self, state: ControllerState | None = None) -> None:
-        """Start from `state` (copied; None: integrators zero, XYZ Euler set)."""
+        """Start from `state` (copied; None: integrators zero, XYZ Euler set); q_0 = None is taken again at the next step."""
         self.state = reset_state(self.n, state)
+        if self.posture is not None and self.posture.q0 is None:
+            self._latch = True
+
+    # ------------------------------------------------------------------ null-space posture (n > 6)
+    def _posture_changed(self) -> None:
+        p = self._posture_set = self.posture
+        self._latch = p is not None and p.q0 is None  # q_0: the measured q at the next step
+        if p is not None and p.q0 is not None:
+            self._q0[:] = p.q0
+
+    def set_posture_reference(self, q0) -> None:
+        """Move the null-space posture reference q_0 (n,) [rad] now (until a `reset` takes a q_0 = None again)."""
+        if self.posture is None:
+            raise ConfigError(f"{type(self).__name__} on {self.robot.name} has no null-space posture term")
+        self._q0[:] = self.robot.check_q(q0, "q0")
+        self._latch = False
+
+    @property
+    def posture_reference(self) -> np.ndarray | None:
+        """The q_0 in use (a copy), or None: no posture term, or q_0 is taken at the next step."""
+        return None if self.posture is None or self._latch else self._q0.copy()
+
+    def _bind(self) -> None:
+        super()._bind()
+        if self.posture is not None:
+            self._step_law = self.step
+            self.step = self._step_posture
+
+    def _step_posture(self, m, r) -> np.ndarray:
+        if self._latch:
+            self._q0[:] = m.q
+            self._latch = False
+        return self._step_law(m, r)
 
     # ------------------------------------------------------------------ pieces
     def _update(self, m) -> ModelTerms:
@@ -136,7 +195,14 @@ class TaskSpaceController(LawBackend):
     def _to_W(T6, v):
         return v if T6 is None else T6 @ v
 
+    def _joint_accel(self, T: ModelTerms, b) -> np.ndarray:
+        """y = J^-1 b (n = 6); y = J^+ b + N u_0 with the null-space posture u_0 (n > 6, `control.nullspace`)."""
+        p = self.posture
+        if p is None:
+            return T.solve_J(b)
+        return joint_accel(T, b, posture_accel(p, self._q0, T.q, T.qd))
+
     def _tau_from_accel(self, T: ModelTerms, w, h) -> np.ndarray:
-        """M J^-1 (w - J_dot qd) + h: the task-space inverse dynamics of eq. 3.16."""
-        y = T.solve_J(w - T.Jdqd)
+        """M y + h with y = `_joint_accel`(w - J_dot qd): the task-space inverse dynamics of eq. 3.16."""
+        y = self._joint_accel(T, w - T.Jdqd)
         return T.M_times(y, h)

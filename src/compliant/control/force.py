@@ -43,6 +43,8 @@ def force_integral_seed(gains: ForceGains, f_d_C, f_e_C, mask=None) -> np.ndarra
 class ForceControl(TaskSpaceController):
     """Eq. 3.3 on all six axes of C; `gains` a `ForceGains` or dict (kfp, kfi, kfd, fi_limit)."""
 
+    REDUNDANT = False  # through J^T: no null-space posture term, so no redundant arm
+
     def __init__(self, robot, gains: ForceGains | dict, **kw):
         super().__init__(robot, **kw)
         if isinstance(gains, dict):

@@ -2,6 +2,8 @@
 
     tau   = tau_m + tau_f + h_hat(q, qd, f_e)                                      (3.4)
     tau_m = M_hat J^-1 [ S (a_d + K_P e + K_D (v_d - J qd)) - J_dot qd ]             (3.5)
+
+(for n > 6: J^+ and the null-space posture ``+ M_hat N u_0``, `control.nullspace`)
     tau_f = J^T (I - S) [ f_d + K_fP (f_d - f_e) + K_fI int (f_d - f_e) dt - K_fD J qd ]  (3.6)
 
 S is diagonal in the compliance frame C (1 = motion axis, 0 = force axis;
@@ -75,9 +77,9 @@ class HybridControl(TaskSpaceController):
         uC = self._to_C(T6, r.a) + gm.kp * self._to_C(T6, e) + gm.kd * self._to_C(T6, ed)
         if self.jdot_selected:
             w = self._to_W(T6, S * (uC - self._to_C(T6, T.Jdqd)))
-            y = T.solve_J(w)
+            y = self._joint_accel(T, w)
         else:
-            y = T.solve_J(self._to_W(T6, S * uC) - T.Jdqd)
+            y = self._joint_accel(T, self._to_W(T6, S * uC) - T.Jdqd)
         # force axes, eq. 3.6
         fd = self._to_C(T6, r.f_d)
         ef = fd - self._to_C(T6, m.f_e)

@@ -26,6 +26,7 @@ class TaskPID(TaskSpaceController):
     """Eq. 3.2; `gains` a 6-axis `PIDGains` or dict (kp, kd, ki, i_limit)."""
 
     POSE_TERMS = True  # pose, J, V and g: no M, no C qd, no J_dot qd
+    REDUNDANT = False  # through J^T: no null-space posture term, so no redundant arm
 
     def __init__(self, robot, gains: PIDGains | dict, compensation: Compensation | None = None, **kw):
         if compensation is None:

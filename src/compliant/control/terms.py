@@ -17,6 +17,15 @@ singularity (smallest LU pivot below `sing_tol` times the largest, or an exactly
 singular J) it falls back to the damped least-squares solution
 ``J^T (J J^T + lambda^2 I)^-1 b`` and sets `singular = True` for this cycle.
 It is a guard, not a singularity-robust control scheme.
+
+For a redundant arm (n > 6, J is 6 x n) `solve_J(b)` returns the dynamically
+consistent generalized inverse (Khatib 1987) applied to b,
+``J^+ b = M^-1 J^T (J M^-1 J^T)^-1 b``: Cholesky of M (upper triangle) and of
+the 6 x 6 ``J M^-1 J^T``; near a singularity (smallest diagonal of that
+Cholesky factor below `sing_tol` times the largest, or not positive definite)
+the same damped least-squares fallback as above (`control.nullspace` says
+why this inverse and what the laws add in its null space). For n = 6 the LU
+path is unchanged.
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ from ..errors import ConfigError
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _dgesv = lapack.dgesv
 _dposv = lapack.dposv
+_dpotrf = lapack.dpotrf
+_dpotrs = lapack.dpotrs
 _dsymv = blas.dsymv
 
 
@@ -75,6 +86,7 @@ class ModelTerms:
         self.sing_tol = float(sing_tol)
         self._lam2 = float(dls_damping) ** 2
         self.singular = False
+        self._redundant = self.n > 6
         self._R_flange = self.data.oMi[self.n].rotation  # a view: follows every computeAllTerms on self.data
         z6, zn = np.zeros(6), np.zeros(self.n)
         self.update(zn, zn, z6)
@@ -117,7 +129,9 @@ class ModelTerms:
         return pin.updateFramePlacement(self.model, self.data, self.robot.frame_ids[name]).homogeneous
 
     def solve_J(self, b) -> np.ndarray:
-        """J^-1 b (6,), LU with a damped least-squares fallback near singularities."""
+        """J^-1 b (6,), LU with a damped least-squares fallback near singularities; J^+ b (n,) for n > 6."""
+        if self._redundant:
+            return self._solve_redundant(b)
         lu, _, x, info = _dgesv(self.J, b)
         if info == 0:
             d = lu.diagonal().tolist()
@@ -133,6 +147,25 @@ class ModelTerms:
         A[np.diag_indices_from(A)] += self._lam2
         _, y, info = _dposv(A, b)
         return J.T @ (y.ravel() if y.ndim > 1 else y)
+
+    def _solve_redundant(self, b) -> np.ndarray:
+        """M^-1 J^T (J M^-1 J^T)^-1 b (n,), the damped least-squares fallback near singularities."""
+        J = self.J
+        U, info = _dpotrf(self.M, lower=0, clean=1)  # M = U^T U, from the upper triangle
+        if info == 0:
+            X, info = _dpotrs(U, J.T, lower=0)  # M^-1 J^T (n, 6)
+            A = J @ X  # J M^-1 J^T, the inverse task inertia (6, 6)
+            UA, infoA = _dpotrf(A, lower=0, clean=1)
+            d = np.abs(UA.diagonal())
+            if infoA == 0 and d.min() > self.sing_tol * d.max():
+                self.singular = False
+                z, _ = _dpotrs(UA, b, lower=0)
+                return X @ z
+        self.singular = True
+        A = J @ J.T
+        A[np.diag_indices_from(A)] += self._lam2
+        _, y, info = _dposv(A, b)
+        return J.T @ y
 
 
 class JointTerms:
