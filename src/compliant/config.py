@@ -23,7 +23,8 @@ except ModuleNotFoundError:  # Python 3.10
 
 from .errors import ConfigError
 
-TYPES = ("float", "int", "bool", "str", "vec3", "vec6")
+TYPES = ("float", "int", "bool", "str", "vec3", "vec6", "uvlist")
+UVLIST_MAX = 100  # points of a "uvlist" (a path's via points)
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,8 @@ class Field:
         num = (lambda v: str(int(v))) if self.type == "int" else (lambda v: f"{v:g}")
         lo = "-inf" if self.lo is None else num(self.lo)
         hi = "inf" if self.hi is None else num(self.hi)
-        what = {"vec3": "3 numbers, each", "vec6": "6 numbers, each"}.get(self.type, "a number")
+        what = {"vec3": "3 numbers, each", "vec6": "6 numbers, each",
+                "uvlist": f"a list of 1 to {UVLIST_MAX} [u, v] pairs, each number"}.get(self.type, "a number")
         if self.type == "str":
             return "a string"
         kind = "an integer" if self.type == "int" else what
@@ -71,6 +73,21 @@ class Field:
             if self.choices is not None and value not in self.choices:
                 raise bad
             return value
+        if t == "uvlist":
+            if isinstance(value, str):
+                try:
+                    value = json.loads(value)
+                except ValueError:
+                    raise bad from None
+            try:
+                pts = tuple((float(p[0]), float(p[1])) for p in value if len(p) == 2 and not isinstance(p, str))
+            except (TypeError, ValueError, KeyError):
+                raise bad from None
+            if (isinstance(value, str) or len(pts) != len(value) or not 1 <= len(pts) <= UVLIST_MAX
+                    or any(isinstance(x, bool) for p in value for x in p)
+                    or not all(self._in_range(x) for p in pts for x in p)):
+                raise bad
+            return pts
         if t in ("vec3", "vec6"):
             n = 3 if t == "vec3" else 6
             if isinstance(value, str):
@@ -223,7 +240,7 @@ def render_reference(schema: Schema, title: str = "Configuration reference", not
 
     def show(v):
         if isinstance(v, tuple):
-            return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+            return "[" + ", ".join(show(x) if isinstance(x, tuple) else f"{x:g}" for x in v) + "]"
         if isinstance(v, bool):
             return "true" if v else "false"
         if isinstance(v, float):

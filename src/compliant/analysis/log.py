@@ -71,7 +71,7 @@ import pyarrow.parquet as pq
 from ..errors import ConfigError, ShapeError
 
 __all__ = [
-    "Column", "EXPERIMENT_COLUMNS", "LogWriter", "read_log", "read_schema",
+    "Column", "EXPERIMENT_COLUMNS", "experiment_columns", "LogWriter", "read_log", "read_schema",
     "flat_names", "flat_units", "PHASE_BIAS", "PHASE_APPROACH", "PHASE_SWITCH", "PHASE_CIRCLE",
     "PHASE_DONE", "PHASE_NAMES", "LOG_DIRNAME",
 ]
@@ -134,26 +134,35 @@ class Column:
                           "valid: one unit, one per component, or 'linear, angular' for a 6-vector")
 
 
-EXPERIMENT_COLUMNS: tuple[Column, ...] = (
-    Column("t", (), "float64", "s", "time since the start of the run"),
-    Column("phase", (), "int8", "", "task phase: " + ", ".join(f"{k} = {v}" for k, v in PHASE_NAMES.items())),
-    Column("q", JOINTS, "float64", "rad", "robot 1 joint angles (encoders)"),
-    Column("qd_hat", JOINTS, "float64", "rad/s", "robot 1 estimated joint velocities"),
-    Column("tau", JOINTS, "float64", "N m", "robot 1 commanded joint torques"),
-    Column("p_ref", XYZ, "float64", "m", "tip position reference in W"),
-    Column("p", XYZ, "float64", "m", "tip position in W"),
-    Column("euler_ref", EULER, "float64", "rad", "tip orientation reference, XYZ Euler angles in W"),
-    Column("euler", EULER, "float64", "rad", "tip orientation, XYZ Euler angles in W"),
-    Column("f_e", WRENCH, "float64", "N, N m", "measured compensated wrench exerted by the tip, at the tip, in W"),
-    Column("f_true", WRENCH, "float64", "N, N m", "true contact wrench exerted by the tip (simulation), at the tip, in W"),
-    Column("f_ref", WRENCH, "float64", "N, N m", "task force reference, at the tip, in W"),
-    Column("e_pos", (), "float64", "m", "signed radius error of the tip on the circle (xz-plane)"),
-    Column("e_f", (), "float64", "N", "force error f_e_y - f_ref_y"),
-    Column("q2", JOINTS, "float64", "rad", "robot 2 joint angles"),
-    Column("plate_p", XYZ, "float64", "m", "plate origin in W"),
-    Column("plate_euler", EULER, "float64", "rad", "plate orientation, XYZ Euler angles in W"),
-    Column("safety", (), "int8", "", "safety supervisor state: 0 = normal, non-zero = tripped (code of compliant.control)"),
-)
+def experiment_columns(n1: int = 6, n2: int = 6) -> tuple[Column, ...]:
+    """The run log's columns for robot 1 with n1 joints and robot 2 with n2 (0: no robot 2 columns' values, NaN)."""
+    j1 = tuple(str(i) for i in range(1, n1 + 1))
+    j2 = tuple(str(i) for i in range(1, max(n2, 1) + 1))
+    return (
+        Column("t", (), "float64", "s", "time since the start of the run"),
+        Column("phase", (), "int8", "", "task phase: " + ", ".join(f"{k} = {v}" for k, v in PHASE_NAMES.items())),
+        Column("q", j1, "float64", "rad", "robot 1 joint angles (encoders)"),
+        Column("qd_hat", j1, "float64", "rad/s", "robot 1 estimated joint velocities"),
+        Column("tau", j1, "float64", "N m", "robot 1 commanded joint torques"),
+        Column("p_ref", XYZ, "float64", "m", "tip position reference in W"),
+        Column("p", XYZ, "float64", "m", "tip position in W"),
+        Column("euler_ref", EULER, "float64", "rad", "tip orientation reference, XYZ Euler angles in W"),
+        Column("euler", EULER, "float64", "rad", "tip orientation, XYZ Euler angles in W"),
+        Column("f_e", WRENCH, "float64", "N, N m", "measured compensated wrench exerted by the tip, at the tip, in W"),
+        Column("f_true", WRENCH, "float64", "N, N m", "true contact wrench exerted by the tip (simulation), at the tip, in W"),
+        Column("f_ref", WRENCH, "float64", "N, N m", "task force reference, at the tip, in W"),
+        Column("e_pos", (), "float64", "m", "thesis circle: signed radius error of the tip (xz-plane); "
+               "other paths: distance from the tip to its reference in the surface's tangent plane"),
+        Column("e_f", (), "float64", "N", "force error along the force axis y_C of the compliance frame, f_e_yC - f_ref_yC "
+               "(the thesis: f_e_y - f_ref_y)"),
+        Column("q2", j2, "float64", "rad", "robot 2 joint angles"),
+        Column("plate_p", XYZ, "float64", "m", "work-piece origin in W"),
+        Column("plate_euler", EULER, "float64", "rad", "work-piece orientation, XYZ Euler angles in W"),
+        Column("safety", (), "int8", "", "safety supervisor state: 0 = normal, non-zero = tripped (code of compliant.control)"),
+    )
+
+
+EXPERIMENT_COLUMNS: tuple[Column, ...] = experiment_columns(6, 6)  # the thesis arms
 
 
 def _as_column(name: str, spec) -> Column:

@@ -303,3 +303,17 @@ IMPEDANCES = {
     "Z2": _with_y(TABLE_4_2, Lambda=7, K=10000, B=20, kfp=4.5, kfi=6.5, kfd=0),
     "Z3": _with_y(TABLE_4_2, Lambda=2.5, K=1500, B=15, kfp=1, kfi=0, kfd=0),
 }
+
+
+def per_joint(v, n: int, what: str = "joint gains") -> np.ndarray:
+    """Per-joint gains for an n-joint arm: as given (n values), or 6 spread over 7 joints.
+
+    Simplification for a 7-joint arm given the 6 thesis-style gains: joints 1-4 take the arm gains
+    (the third repeated for the elbow, joint 4), joints 5-7 the wrist gains.
+    """
+    v = np.asarray(v, dtype=float)
+    if v.size == n:
+        return v
+    if v.size == 6 and n == 7:
+        return np.r_[v[:3], v[2], v[3:]]
+    raise ConfigError(f"{what} has {v.size} values for a {n}-joint arm; valid: {n} values (or 6 for 7 joints)")

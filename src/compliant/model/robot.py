@@ -353,7 +353,9 @@ class Robot:
         return ik.ikine_all(self, X, **kw)
 
     def ikine(self, X, q_near=None, **kw):
-        """The IK solution nearest `q_near`: see `compliant.model.ik`."""
+        """The IK solution nearest `q_near`: closed form with a DH table (`ik.ikine`), else numeric (`ik.ikine_near`)."""
+        if self.dh is None:
+            return ik.ikine_near(self, X, np.zeros(self.n) if q_near is None else q_near, frame=kw.get("frame", "tip"))
         return ik.ikine(self, X, q_near=q_near, **kw)
 
     def rne(self, q, qd, qdd, f_e=None, gravity=True, friction=True, balancer=True):

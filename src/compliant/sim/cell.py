@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 
 from .._check import vec
+from ..control.gains import per_joint
 from ..errors import ConfigError
 from ..model.robot import Robot
 from ..model.rx160 import rx160, rx160l
@@ -70,20 +71,6 @@ class Truth:
     spring_force: float
     F_S_S: np.ndarray
     X_WP: np.ndarray | None
-
-
-def _gains(v, n: int) -> np.ndarray:
-    """Per-joint hold gains for an n-joint arm: as given (n values), or 6 spread over 7 joints.
-
-    Simplification for a 7-joint arm given the 6 defaults: joints 1-4 take the arm gains
-    (the third repeated for the elbow, joint 4), joints 5-7 the wrist gains.
-    """
-    v = np.asarray(v, dtype=float)
-    if v.size == n:
-        return v
-    if v.size == 6 and n == 7:
-        return np.r_[v[:3], v[2], v[3:]]
-    raise ConfigError(f"CellConfig.hold_kp/hold_kd have {v.size} values for a {n}-joint arm; valid: {n} values (or 6 for 7 joints)")
 
 
 def _frozen(a) -> np.ndarray:
@@ -343,7 +330,7 @@ class Cell:
         c = self.config
         robot = self.robot1 if which == 1 else self.robot2
         load = self.plate_load_F() if which == 2 and c.plate == "held" else None
-        kp, kd = _gains(c.hold_kp, robot.n), _gains(c.hold_kd, robot.n)
+        kp, kd = per_joint(c.hold_kp, robot.n, "CellConfig.hold_kp"), per_joint(c.hold_kd, robot.n, "CellConfig.hold_kd")
         return JointHold(robot, q_ref, kp, kd, c.control_period_s, load, gravity=c.gravity, balancer=c.balancer)
 
     def _static_model(self, which: int) -> JointHold:

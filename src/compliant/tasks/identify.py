@@ -1,9 +1,10 @@
 """Phase 0: F/T bias and tool identification at three orientations (thesis 2.3.1.4, Appendix D).
 
 At robot 1's home the tool axis is horizontal (along +y_W), so gravity lies
-in the sensor's xy-plane and turning joint 6 alone puts it along +y_S
-("FyMax"), -y_S ("FyMin") and +x_S ("FxMax"), the three orientations of the
-thesis's method. The robot moves there under joint computed torque, waits,
+in the sensor's xy-plane and turning the last joint alone (joint 6 of the
+RX160; its axis is the flange z axis on every arm `compliant` builds) puts it
+along +y_S ("FyMax"), -y_S ("FyMin") and +x_S ("FxMax"), the three
+orientations of the thesis's method. The robot moves there under joint computed torque, waits,
 averages the raw readings, and comes back home.
 """
 
@@ -27,24 +28,25 @@ def wrap_into(q: float, lo: float, hi: float) -> float:
         v = q + 2 * math.pi * k
         if lo <= v <= hi:
             return v
-    raise ConfigError(f"joint 6 cannot reach {q:.3f} rad within [{lo:.3f}, {hi:.3f}]")
+    raise ConfigError(f"the last joint cannot reach {q:.3f} rad within [{lo:.3f}, {hi:.3f}]")
 
 
 def identification_targets(robot, q_home) -> dict[str, np.ndarray]:
-    """Joint configurations putting gravity along +y_S, -y_S and +x_S by turning joint 6 from q_home."""
+    """Joint configurations putting gravity along +y_S, -y_S and +x_S by turning the last joint from q_home."""
     R_WS = robot.fkine(q_home, "sensor")[:3, :3]
     d = gravity_direction_S(R_WS)
     if abs(d[2]) > 1e-3:
         raise ConfigError(f"the sensor z axis must be horizontal at home for the three-orientation method, gravity in S is {d}")
     phi0 = math.atan2(d[1], d[0])
     out = {}
-    lo, hi = robot.limits.lower[5], robot.limits.upper[5]
+    last = robot.n - 1  # joint 6 of the RX160
+    lo, hi = robot.limits.lower[last], robot.limits.upper[last]
     for name, axis in THREE_ORIENTATIONS.items():
-        # turning joint 6 by delta rotates S about its z by delta: gravity's angle in S becomes phi0 - delta
+        # turning the last joint by delta rotates S about its z by delta: gravity's angle in S becomes phi0 - delta
         delta = phi0 - math.atan2(axis[1], axis[0])
         delta = math.atan2(math.sin(delta), math.cos(delta))
         q = np.array(q_home, dtype=float)
-        q[5] = wrap_into(q[5] + delta, lo, hi)
+        q[last] = wrap_into(q[last] + delta, lo, hi)
         out[name] = q
     return out
 

@@ -19,6 +19,16 @@ Compliance frame (thesis 4.2): origin at the tip, axes of robot 1's base
 frame, which is W. The motion reference along y (the force axis) is the
 contact position; with `task.impedance_preload` it is moved force_n / K_y
 into the plate so that pure impedance (Z3) nominally presses with force_n.
+
+A scenario's path on its work-piece (`path`, a `trajectory.SurfaceTrajectory`
+with the preload as its depth) replaces the circle: the approach runs along
+y_C of the compliance frame `R_WC0` at the path's start (the surface's inward
+normal there), the path is placed on the measured contact point
+(`SurfaceTrajectory.starting_at`), and in phase 3 the compliance frame is the
+surface frame under the reference point, R_WC(t) (x_C along the surface's u,
+y_C the force axis into it); the orientation reference turns with it,
+``R_d = R_WC(t) R_WC0^T R_home``, and the force reference is force_n along
+y_C(t). Without `path`, C has W's axes and everything is the thesis's.
 """
 
 from __future__ import annotations
@@ -63,6 +73,9 @@ class TaskReference:
     f_task: np.ndarray
     phase: Phase
     center: np.ndarray | None = None
+    R_WC: np.ndarray | None = None  # compliance frame (None: W's axes, the thesis)
+    w: np.ndarray | None = None  # angular velocity of the orientation reference [rad/s] (None: 0)
+    wd: np.ndarray | None = None  # its rate [rad/s^2] (None: 0)
 
 
 def approach_offset(t: float, speed: float) -> tuple[float, float, float]:
@@ -101,6 +114,8 @@ class TaskPhases:
     start_angle_rad: float = 0.0
     force_reference: bool = True
     preload_m: float = 0.0  # shift of the y reference into the plate (impedance_preload)
+    path: object | None = None  # a scenario's SurfaceTrajectory (depth = preload_m); None: the thesis circle
+    R_WC0: np.ndarray | None = None  # compliance frame at the path's start (with `path`)
     phase: Phase = Phase.BIAS
     t_phase: float = 0.0
     t_switch: float | None = None
@@ -112,6 +127,8 @@ class TaskPhases:
     _R: np.ndarray = field(default_factory=lambda: np.eye(3))
     _ramp: SmoothForce | None = None
     _zero3: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _placed: object | None = None  # `path` placed on the contact point
+    _path_now: np.ndarray | None = None  # R_WC of the last reference (with `path`)
 
     @classmethod
     def from_config(cls, cfg: dict) -> TaskPhases:
@@ -133,7 +150,21 @@ class TaskPhases:
 
     @property
     def circle_duration_s(self) -> float:
+        if self.path is not None:
+            return self.path.duration
         return 1.875 * 2.0 * math.pi * self.radius_m / self.peak_speed_mps
+
+    @property
+    def approach_axis(self) -> np.ndarray:
+        """The approach direction in W: +y of W (thesis), or y_C at the path's start."""
+        return APPROACH_AXIS if self.R_WC0 is None else self.R_WC0[:, 1]
+
+    def force_along_axis(self, f_e) -> float:
+        """The measured force along the force axis (y of C; the thesis: f_e_y)."""
+        if self.R_WC0 is None:
+            return f_e[1]
+        y = self.R_WC0[:, 1] if self._path_now is None else self._path_now[:, 1]
+        return float(y[0] * f_e[0] + y[1] * f_e[1] + y[2] * f_e[2])
 
     def begin_approach(self, t: float, p_start, R) -> None:
         self.phase = Phase.APPROACH
@@ -151,6 +182,9 @@ class TaskPhases:
         f1 = np.zeros(6)
         f1[1] = self.force_n
         self._ramp = SmoothForce(f0, f1, self.force_ramp_s)
+        if self.path is not None:
+            self._placed = self.path.starting_at(self.p_contact, self.R_WC0)
+            return
         c = math.cos(self.start_angle_rad), math.sin(self.start_angle_rad)
         d = -(c[0] * CIRCLE_AXES[0] + c[1] * CIRCLE_AXES[1])
         self.circle = CircleArc.from_start(self.p_contact, d, self.radius_m, axes=CIRCLE_AXES, peak_speed=self.peak_speed_mps)
@@ -164,10 +198,14 @@ class TaskPhases:
         if phase == _SWITCH and t - self.t_switch >= self.force_ramp_s:
             self.phase = phase = Phase.CIRCLE
             self.t_circle = self.t_phase = self.t_switch + self.force_ramp_s
-        if phase == _CIRCLE and t - self.t_circle >= self.circle.duration:
-            self.phase = phase = Phase.DONE
-            self.t_phase = self.t_circle + self.circle.duration
+        if phase == _CIRCLE:
+            duration = self.circle.duration if self.path is None else self._placed.duration
+            if t - self.t_circle >= duration:
+                self.phase = phase = Phase.DONE
+                self.t_phase = self.t_circle + duration
 
+        if self.path is not None:
+            return self._path_reference(t, phase)
         # every returned array is new (the caller may keep or change them)
         center = None
         if phase == _APPROACH:
@@ -192,6 +230,32 @@ class TaskPhases:
             p[1] = self.p_contact[1] + self.preload_m
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
         return TaskReference(p, v, a, self._R, f_d, f_task, phase, center)
+
+
+    def _path_reference(self, t: float, phase: Phase) -> TaskReference:
+        """References along a scenario's path (module doc); the phase logic has run."""
+        R0 = self.R_WC0
+        z = self._zero3
+        f_task = np.zeros(6)
+        R_WC, w, wd, center = R0, None, None, None
+        if phase == _APPROACH:
+            s, sd, sdd = approach_offset(t - self.t_phase, self.approach_speed_mps)
+            y = R0[:, 1]
+            p, v, a = self._p0 + s * y, sd * y, sdd * y
+        elif phase == _SWITCH:
+            p, v, a = self.p_contact + self.preload_m * R0[:, 1], z.copy(), z.copy()
+            f_task[:3] = R0 @ self._ramp.sample(t - self.t_switch)[0][:3]
+        elif phase >= _CIRCLE:
+            smp = self._placed.sample_frame(t - self.t_circle)
+            p, v, a, R_WC, w, wd = smp.p, smp.v, smp.a, smp.R, smp.w, smp.wd
+            f_task[:3] = self.force_n * R_WC[:, 1]
+            center = self._placed.center
+        else:  # BIAS
+            p, v, a = self._p0.copy(), z.copy(), z.copy()
+        self._path_now = R_WC
+        R = self._R if R_WC is R0 else R_WC @ R0.T @ self._R
+        f_d = f_task.copy() if self.force_reference else np.zeros(6)
+        return TaskReference(p, v, a, R, f_d, f_task, phase, center, R_WC, w, wd)
 
 
 _APPROACH, _SWITCH, _CIRCLE = Phase.APPROACH, Phase.SWITCH, Phase.CIRCLE  # plain lookups in update

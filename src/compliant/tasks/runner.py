@@ -31,19 +31,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.log import EXPERIMENT_COLUMNS, LOG_DIRNAME, PHASE_NAMES, LogWriter, looks_like_run, read_log
+from ..analysis.log import (
+    EXPERIMENT_COLUMNS,
+    LOG_DIRNAME,
+    PHASE_NAMES,
+    LogWriter,
+    experiment_columns,
+    looks_like_run,
+    read_log,
+)
 from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
 from ..control.backend import make_terms
 from ..errors import ConfigError
-from ..model import rx160, rx160l
 from ..plant.contract import Plant
 from ..sensors.ft import FTCompensator, ToolGravityModel
 from ..spatial import rot_to_euler
 from . import identify as ident_mod
-from . import setup
+from . import scenario_cell, setup
 from .experiments import ALL, load_config
-from .phases import Phase, TaskPhases
+from .phases import Phase
 from .plant_rig import PlantRig
 from .robot2 import joint_reference
 
@@ -58,6 +65,7 @@ _LOG_ORDER = ("t", "phase", "q", "qd_hat", "tau", "p_ref", "p", "euler_ref", "eu
 if _LOG_ORDER != tuple(c.name for c in EXPERIMENT_COLUMNS):
     raise ConfigError(f"internal: the runner's log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS "
                       f"{tuple(c.name for c in EXPERIMENT_COLUMNS)}")
+_NAN1 = np.full(1, math.nan)  # robot 2's joint columns when there is no robot 2
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
 
 
@@ -159,21 +167,22 @@ class Experiment:
         self.cell = setup.build_cell(cfg, self.seed) if plant is None else plant
         self.monitor = monitor
         # the controllers' own (nominal) models
-        self.r1 = rx160()
-        self.r2 = rx160l()
-        self.ctl1 = setup.robot1_control(cfg, self.r1)
-        self.ctl2 = setup.robot2_control(cfg, self.r2, self.cell.plate_load_F())
-        self.terms2 = make_terms(self.r2, backend=cfg["control.backend"], mode="joint")  # robot 2: M, h, g only
+        self.r1, self.r2 = setup.controller_robots(cfg)  # r2 None: a scenario whose work-piece is fixed
+        self.phases = setup.task_phases(cfg)
+        self.ctl1 = setup.robot1_control(cfg, self.r1, self.phases.approach_axis)
         self.kv1 = setup.velocity_estimator(cfg, self.r1)
-        self.kv2 = setup.velocity_estimator(cfg, self.r2)
         self.wf = setup.wrench_filter(cfg)
         self.safety = setup.safety(cfg, self.r1, clock=clock)
-        self.phases = TaskPhases.from_config(cfg)
-        self.m1 = setup.blank_measurement()
-        self.m2 = setup.blank_measurement()
+        n1, n2 = self.r1.n, (self.r2.n if self.r2 is not None else 0)
+        self.m1 = setup.blank_measurement(n1)
         self.ref1 = setup.blank_reference()
-        self.refj1 = setup.blank_reference(joint=True)
-        self.ref2 = setup.blank_reference(joint=True)
+        self.refj1 = setup.blank_reference(n1, joint=True)
+        if self.r2 is not None:
+            self.ctl2 = setup.robot2_control(cfg, self.r2, self.cell.plate_load_F())
+            self.terms2 = make_terms(self.r2, backend=cfg["control.backend"], mode="joint")  # robot 2: M, h, g only
+            self.kv2 = setup.velocity_estimator(cfg, self.r2)
+            self.m2 = setup.blank_measurement(n2)
+            self.ref2 = setup.blank_reference(n2, joint=True)
         self.terms = self.ctl1.contact.terms  # one Pinocchio pass per cycle, shared by the controllers
         self.comp = None  # FTCompensator after identification
         self.ident = None
@@ -181,10 +190,10 @@ class Experiment:
         self.out_dir = out_dir
         # a plant whose step takes `during` (sim.cell.Cell) runs the log row beside the period's physics
         self._overlap = "during" in inspect.signature(self.cell.step).parameters
-        self.log = LogWriter(out_dir / LOG_DIRNAME, EXPERIMENT_COLUMNS, flush_every=cfg["log.flush_rows"],
+        self.log = LogWriter(out_dir / LOG_DIRNAME, experiment_columns(n1, n2), flush_every=cfg["log.flush_rows"],
                              background=True)  # parts encoded and written by a second thread (analysis.log)
         self.f_e = np.zeros(6)
-        self.tau1 = np.zeros(6)
+        self.tau1 = np.zeros(n1)
         self.completed = False
         self.t_trip = None
         self._t_plant = 0.0  # plant time of the last reading (Reading.t)
@@ -192,7 +201,9 @@ class Experiment:
 
     # ------------------------------------------------------------------ pieces of one cycle
     def _robot2(self, reading, t) -> np.ndarray:
-        """Robot 2: hold home; in task 2 follow the plate swing from the start of the circle."""
+        """Robot 2: hold home; in task 2 follow the plate swing from the start of the circle (None: no robot 2)."""
+        if self.r2 is None:
+            return None
         q2 = reading.q2
         m = self.m2
         m.t = t
@@ -255,7 +266,7 @@ class Experiment:
         readings, R_WS = {}, {}
         for name, traj, avg in steps:
             t0 = t
-            acc, q_acc, count = np.zeros(6), np.zeros(6), 0
+            acc, q_acc, count = np.zeros(6), np.zeros(self.r1.n), 0
             end = traj.duration + (ident_mod.SETTLE_S + avg if name else 0.0)
             while t - t0 < end - 1e-9:
                 reading = self.cell.read()
@@ -305,7 +316,8 @@ class Experiment:
 
     def nominal_compensator(self) -> None:
         """Without identification: the nominal tool model and the configured bias (as if identified perfectly)."""
-        X_FS = np.linalg.inv(self.r1.fkine(np.zeros(6), "flange")) @ self.r1.fkine(np.zeros(6), "sensor")
+        q0 = np.zeros(self.r1.n)
+        X_FS = np.linalg.inv(self.r1.fkine(q0, "flange")) @ self.r1.fkine(q0, "sensor")
         self.comp = FTCompensator(self.r1, np.array(self.cfg["sensor.bias"]), ToolGravityModel.from_tool(self.r1.tool, X_FS))
 
     # ------------------------------------------------------------------ one control period
@@ -332,15 +344,27 @@ class Experiment:
         else:
             p_ref, eul_ref, f_ref, center = tr.p, rot_to_euler(tr.R, "XYZ", check=False), tr.f_task, tr.center
         e_pos = math.nan
-        if center is not None:
+        R_WC = None if tr is None else tr.R_WC
+        if R_WC is not None:  # a scenario's path: the tip's distance to its reference in the tangent plane
+            if tr.phase >= Phase.SWITCH:
+                e = R_WC.T @ (terms.p - tr.p)
+                e_pos = math.hypot(e[0], e[2])
+        elif center is not None:
             e_pos = math.hypot(terms.p[0] - center[0], terms.p[2] - center[2]) - self.phases.radius_m
         f_true = np.zeros(6)
         np.negative(f_contact, out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3], "XYZ", check=False)) if X_WP is not None else (_NAN3, _NAN3)
         self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
             t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, terms.p, eul_ref, eul, self.f_e, f_true,
-            f_ref, e_pos, self.f_e[1] - f_ref[1], reading.q2, plate_p, plate_eul, self.safety.code,
+            f_ref, e_pos, self._force_error(R_WC, f_ref), _NAN1 if reading.q2 is None else reading.q2, plate_p, plate_eul, self.safety.code,
         ))
+
+    def _force_error(self, R_WC, f_ref) -> float:
+        """Force error along the force axis y_C (the thesis: f_e_y - f_ref_y)."""
+        if R_WC is None:
+            return self.f_e[1] - f_ref[1]
+        y = R_WC[:, 1]
+        return float(y @ self.f_e[:3] - y @ f_ref[:3])
 
     # ------------------------------------------------------------------ phases 1-4
     def task(self, t: float, progress: Progress) -> float:
@@ -358,11 +382,15 @@ class Experiment:
             reading = self.cell.read()
             self.measure_robot1(reading, t)
             before = ph.phase
-            tr = ph.update(t, self.terms.p, self.f_e[1])
+            tr = ph.update(t, self.terms.p, ph.force_along_axis(self.f_e))
             r = self.ref1
             r.p[:], r.R[:] = tr.p, tr.R
             r.v[:3], r.a[:3] = tr.v, tr.a
             r.f_d[:] = tr.f_d
+            if tr.R_WC is not None:  # a scenario's path: C turns with the surface (phases.py)
+                r.R_WC = tr.R_WC
+                r.v[3:] = 0.0 if tr.w is None else tr.w
+                r.a[3:] = 0.0 if tr.wd is None else tr.wd
             if tr.phase == Phase.APPROACH:
                 r.S[:] = 1.0
             elif before == Phase.APPROACH:  # the switch (phase 2): bumpless hand-over to the compliance scheme
@@ -374,7 +402,7 @@ class Experiment:
                 self.ctl1.switch.switch(ctrl)
                 progress.expect(t, t + ph.force_ramp_s + ph.circle_duration_s)  # from contact on, known
             watch = tr.phase >= Phase.CIRCLE and cfg["safety.contact_loss_trip"] and not self.safety.tripped
-            normal = NORMAL_Y if watch else None
+            normal = (NORMAL_Y if tr.R_WC is None else tr.R_WC[:, 1]) if watch else None
             tau = self.safety.step(self.m1, self.ctl1.switch, r, contact_normal=normal)
             phase = Phase.DONE if self.safety.tripped else tr.phase
             t = self._advance(reading, t, tau, phase, tr)
@@ -396,10 +424,14 @@ class Experiment:
         self.cell.reset()
         self._t_plant = self.cell.read().t - self.T  # the first reading is one period on
         self.kv1.reset(self.cell.read().q1)
-        self.kv2.reset(self.cell.read().q2)
-        self.ref2.q[:] = self.cell.home_q2
         self.refj1.q[:] = self.cell.home_q1
-        if cfg["experiment.task"] == "task2":
+        if self.r2 is not None:
+            self.kv2.reset(self.cell.read().q2)
+            self.ref2.q[:] = self.cell.home_q2
+        if scenario_cell.is_scenario(cfg):
+            if self.r2 is not None:
+                self.q2_traj = scenario_cell.robot2_motion(cfg, self.r2, self.cell.config.geometry, self.cell.home_q2)
+        elif cfg["experiment.task"] == "task2":
             g = self.cell.config.geometry
             self.q2_traj = joint_reference(self.r2, g.X_WG2(0.0), g.pivot, math.radians(cfg["robot2.amplitude_deg"]),
                                            cfg["robot2.period_s"], cfg["robot2.periods"], self.cell.home_q2)

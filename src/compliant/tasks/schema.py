@@ -24,6 +24,8 @@ PARALLEL_KFD = (0.0, 4.0, 0.0, 0.0, 0.0, 0.0)
 PARALLEL_KFI = (0.0, 13.0, 0.0, 0.0, 0.0, 0.0)
 
 POS = dict(lo=0.0, hi=1e6)
+# the arms a scenario may name: built-ins, example-robot-data models (model.sources.EXAMPLE_ROBOTS, checked equal by a test), a URDF
+ARMS = ("rx160", "rx160l", "ur3", "ur5", "ur10", "panda", "urdf")
 
 SCHEMA = Schema(
     [
@@ -32,6 +34,38 @@ SCHEMA = Schema(
         F("experiment.description", "str", "", "one line shown by `compliant experiments`"),
         F("experiment.task", "str", "task2", "task1: fixed plate; task2: plate moved by robot 2 (thesis 4.3)", choices=("task1", "task2")),
         F("experiment.scheme", "str", "parallel", "compliance control scheme of robot 1 (thesis 3.2.3)", choices=("hybrid", "parallel")),
+        F("experiment.cell", "str", "thesis", "thesis: the thesis's cell (RX160 + RX160L, the plate of the thesis layout, its circle; "
+          "the [plate] and [circle] keys); scenario: arms, work-piece and path from [robot1], [robot2], [workpiece] and [path]",
+          choices=("thesis", "scenario")),
+        # ---------------------------------------------------------------- the arms (experiment.cell = "scenario")
+        F("robot1.arm", "str", "rx160", "robot 1 (presses with the spring tool and the F/T sensor): a built-in (rx160, rx160l), an "
+          "example-robot-data arm (ur3, ur5, ur10, panda; pip install 'compliant[robots]') or urdf (robot1.urdf with its base and tip links)",
+          choices=ARMS),
+        F("robot1.urdf", "str", "", "URDF file of robot 1 when robot1.arm = 'urdf' (relative to the working folder, or absolute)"),
+        F("robot1.base_link", "str", "", "base link of robot 1's URDF (empty: the URDF's root link)"),
+        F("robot1.tip_link", "str", "", "tip (flange) link of robot 1's URDF; the tool is mounted along its z axis"),
+        F("robot1.base_xyz_m", "vec3", (0.0, 0.0, 0.0), "position of robot 1's base in W (scenario cells)", "m", -5.0, 5.0),
+        F("robot1.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 1's base in W: roll, pitch, yaw about the fixed x, y, z axes (scenario cells)", "deg", -180.0, 180.0),
+        F("robot1.tool_yaw_deg", "float", 0.0, "turn of robot 1's tool about its own axis (the approach axis) at home, from x_E = -x_C (the thesis's); "
+          "the ball tool does not care, a wrist near a joint limit does (scenario cells)", "deg", -180.0, 180.0),
+        F("robot2.arm", "str", "rx160l", "robot 2 (holds the work-piece through the soft pad; rigid gripper): a built-in, an example-robot-data arm, urdf, "
+          "or none (the work-piece is fixed in the world)", choices=ARMS + ("none",)),
+        F("robot2.urdf", "str", "", "URDF file of robot 2 when robot2.arm = 'urdf'"),
+        F("robot2.base_link", "str", "", "base link of robot 2's URDF (empty: the root link)"),
+        F("robot2.tip_link", "str", "", "tip (flange) link of robot 2's URDF"),
+        F("robot2.base_xyz_m", "vec3", (2.43, -0.28, 0.0), "position of robot 2's base in W (scenario cells; the thesis layout's by default)", "m", -5.0, 5.0),
+        F("robot2.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 2's base in W, roll-pitch-yaw (scenario cells)", "deg", -180.0, 180.0),
+        # ---------------------------------------------------------------- work-piece and path (experiment.cell = "scenario")
+        F("workpiece.shape", "str", "plate", "plate (the thesis's panel), cylinder (axis along z of the work-piece frame P) or sphere", choices=("plate", "cylinder", "sphere")),
+        F("workpiece.radius_m", "float", 0.12, "radius of the cylinder or sphere", "m", 0.02, 2.0),
+        F("workpiece.length_m", "float", 0.4, "length of the cylinder along its axis", "m", 0.02, 2.0),
+        F("workpiece.xyz_m", "vec3", (1.3, 0.6, 1.0), "position in W of the work-piece's front point (surface coordinates u = v = 0, where its outward normal is -y_P)", "m", -5.0, 5.0),
+        F("workpiece.rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of the work-piece frame P in W, roll-pitch-yaw (0: the front faces -y_W, robot 1 presses along +y_W)", "deg", -180.0, 180.0),
+        F("path.kind", "str", "circle", "path of phase 3 on the work-piece's surface: circle (the [circle] keys, as the thesis), line, polyline (stops at each vertex) "
+          "or spline through path.points_uv_m", choices=("circle", "line", "polyline", "spline")),
+        F("path.points_uv_m", "uvlist", ((0.0, 0.0), (0.0, 0.1)), "line / polyline / spline: the via points in the surface coordinates (u, v) "
+          "[arc lengths on the surface; on a cylinder u runs around it, v along its axis]; the first is where the tool makes contact", "m", -2.0, 2.0),
+        F("path.peak_speed_mps", "float", 0.02, "line / polyline / spline: peak speed along the path (each stroke rest to rest on a quintic)", "m/s", 0.002, 0.1),
         # ---------------------------------------------------------------- rates
         F("control.period_s", "float", 0.004, "control period of both robots (thesis: 250 Hz)", "s", 0.001, 0.01,
           rule="a whole multiple of control.physics_dt_s"),

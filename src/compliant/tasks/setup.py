@@ -29,7 +29,8 @@ from ..sim.cell import Cell
 from ..sim.config import CellConfig
 from ..sim.geometry import CellGeometry
 from ..sim.sensors import FTSensorConfig
-from .phases import APPROACH_AXIS
+from . import scenario_cell
+from .phases import APPROACH_AXIS, TaskPhases
 
 _AX = 1  # the approach axis (APPROACH_AXIS, +y of W) in the gain vectors of the compliance frame (C has W's axes)
 
@@ -49,7 +50,7 @@ def cell_config(cfg: dict) -> CellConfig:
         latency_samples=cfg["sensor.latency_samples"],
         wago=cfg["sensor.wago"],
     )
-    return CellConfig(
+    base = CellConfig(
         timestep_s=cfg["control.physics_dt_s"],
         control_period_s=cfg["control.period_s"],
         plate="held",
@@ -59,10 +60,20 @@ def cell_config(cfg: dict) -> CellConfig:
         geometry=geom,
         ft=ft,
     )
+    return scenario_cell.cell_config(cfg, base) if scenario_cell.is_scenario(cfg) else base
+
+
+def controller_robots(cfg: dict):
+    """The controllers' own (nominal) models of robot 1 and robot 2 (None: a scenario without robot 2)."""
+    if scenario_cell.is_scenario(cfg):
+        return scenario_cell.arm(cfg, 1), scenario_cell.arm(cfg, 2)
+    return rx160(), rx160l()
 
 
 def plant_robots(cfg: dict, seed: int):
     """Robot objects the cell is built from: perturbed copies of the nominal arms, or the nominal ones."""
+    if scenario_cell.is_scenario(cfg):
+        return scenario_cell.plant_arm(cfg, 1, seed), scenario_cell.plant_arm(cfg, 2, seed)
     if not cfg["plant.perturb"]:
         return rx160(), rx160l()
     kw = dict(
@@ -138,7 +149,7 @@ class Robot1Control:
     selection_contact: np.ndarray  # S of the contact phase, in C (= W axes)
 
 
-def robot1_control(cfg: dict, robot) -> Robot1Control:
+def robot1_control(cfg: dict, robot, axis=APPROACH_AXIS) -> Robot1Control:
     """The scheme's motion-control equivalent for the approach, and the scheme itself (thesis 4.2).
 
     The approach is the scheme's motion law with the approach-axis gains of `approach_law_gains`, inside
@@ -160,7 +171,7 @@ def robot1_control(cfg: dict, robot) -> Robot1Control:
         law = ParallelControl(robot, approach_law_gains(cfg), **kw())
         contact = ParallelControl(robot, parallel_gains(cfg), **kw())
         S = np.ones(6)
-    approach = ApproachControl(law, APPROACH_AXIS, cfg["gains.approach.ki"], cfg["gains.approach.accel_max"],
+    approach = ApproachControl(law, axis, cfg["gains.approach.ki"], cfg["gains.approach.accel_max"],
                                friction_ff=cfg["compensation.approach_friction_ff"])
     joint_comp = compensation(cfg, robot, contact=False)
     joint = JointComputedTorque(robot, {"kp": list(cfg["gains.joint.kp"]), "kd": list(cfg["gains.joint.kd"])},
@@ -225,7 +236,29 @@ def blank_reference(n: int = 6, joint: bool = False) -> Reference:
 
 def build_cell(cfg: dict, seed: int) -> Cell:
     r1, r2 = plant_robots(cfg, seed)
-    return Cell(cell_config(cfg), robot1=r1, robot2=r2, seed=seed)
+    cc = cell_config(cfg)
+    if not scenario_cell.is_scenario(cfg):
+        return Cell(cc, robot1=r1, robot2=r2, seed=seed)
+    q1, q2 = scenario_homes(cfg, cc)
+    return Cell(cc, robot1=r1, robot2=r2, seed=seed, home_q1=q1, home_q2=q2)
+
+
+def scenario_homes(cfg: dict, cc: CellConfig | None = None):
+    """A scenario's homes (`scenario_cell.home_q1` / `home_q2`), from the nominal arms (their kinematics are the plant's)."""
+    cc = cell_config(cfg) if cc is None else cc
+    r1, r2 = controller_robots(cfg)
+    q1 = scenario_cell.home_q1(cfg, r1, scenario_cell.trajectory(cfg, cc.geometry))
+    q2 = scenario_cell.home_q2(cfg, r2, cc.geometry) if r2 is not None else None
+    return q1, q2
+
+
+def task_phases(cfg: dict) -> TaskPhases:
+    """The phase logic of the run: the thesis circle, or a scenario's path on its work-piece (phases.py)."""
+    ph = TaskPhases.from_config(cfg)
+    if scenario_cell.is_scenario(cfg):
+        ph.path = scenario_cell.trajectory(cfg, cell_config(cfg).geometry)
+        ph.R_WC0 = ph.path.sample_frame(0.0).R
+    return ph
 
 
 def expected_duration_s(cfg: dict) -> float:
@@ -233,6 +266,9 @@ def expected_duration_s(cfg: dict) -> float:
     ident = 4 * (cfg["identification.move_s"] + cfg["identification.average_s"]) if cfg["identification.enabled"] else 0.0
     approach = cfg["task.start_distance_m"] / cfg["task.approach_speed_mps"] + 0.5
     circle = 1.875 * 2 * math.pi * cfg["circle.radius_m"] / cfg["circle.peak_speed_mps"]
+    if scenario_cell.is_scenario(cfg) and cfg["path.kind"] != "circle":
+        pts = np.array(cfg["path.points_uv_m"])
+        circle = 1.875 * float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / cfg["path.peak_speed_mps"]  # roughly
     return ident + approach + cfg["task.force_ramp_s"] + circle
 
 

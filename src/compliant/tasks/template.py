@@ -31,13 +31,20 @@ def scenario_template(name: str, new_name: str | None = None) -> str:
         "# Run it with `compliant run THIS_FILE.toml`. Every key is optional: a key left out takes the",
         "# schema's default (`compliant config-reference`). Comments: meaning [unit]; valid values.",
     ]
-    table = None
-    for key, f in SCHEMA.fields.items():
-        sec, _, short = key.rpartition(".")
-        if sec != table:
-            lines += ["", f"[{sec}]"]
-            table = sec
-        note = f"{f.doc}" + (f" [{f.unit}]" if f.unit else "") + f"; valid: {f.valid_text()}"
-        lines += textwrap.wrap(note, 110, initial_indent="# ", subsequent_indent="#   ", break_on_hyphens=False)
-        lines.append(f"{short} = {_value(cfg[key])}")
+    tables: dict[str, list[str]] = {}  # a TOML table is declared once: its keys together, tables in schema order
+    for key in SCHEMA.fields:
+        tables.setdefault(key.rpartition(".")[0], []).append(key)
+    for sec, keys in tables.items():
+        lines += ["", f"[{sec}]"]
+        for key in keys:
+            lines += _entry(key, cfg[key])
     return "\n".join(lines) + "\n"
+
+
+def _entry(key: str, value) -> list[str]:
+    """The comment lines and the `name = value` line of one key."""
+    f = SCHEMA.fields[key]
+    short = key.rpartition(".")[2]
+    note = f"{f.doc}" + (f" [{f.unit}]" if f.unit else "") + f"; valid: {f.valid_text()}"
+    lines = textwrap.wrap(note, 110, initial_indent="# ", subsequent_indent="#   ", break_on_hyphens=False)
+    return [*lines, f"{short} = {_value(value)}"]

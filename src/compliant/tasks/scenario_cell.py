@@ -1,0 +1,200 @@
+"""The cell of a scenario (`experiment.cell = "scenario"`): its arms, work-piece, path and homes.
+
+The thesis cell (`experiment.cell = "thesis"`) is laid out by `sim.geometry`.
+A scenario names its arms (`robot1.arm`, `robot2.arm`: built-ins, example-robot-data
+models or URDF files, `model.sources`), places them (`robotN.base_xyz_m`,
+`_rpy_deg`), and puts a work-piece (`workpiece.shape`: plate, cylinder or
+sphere) with its front point (surface coordinates u = v = 0, outward normal
+-y_P) at `workpiece.xyz_m`, turned by `workpiece.rpy_deg`. The path of phase 3
+(`path.kind`) runs in the surface's (u, v) coordinates (`trajectory.surface_path`)
+from its first point, where the tool makes contact.
+
+Homes (computed here, checked before the run):
+- robot 1: the tip `task.start_distance_m` in front of the path's first point
+  along the surface normal there, the tool z axis along the inward normal y_C
+  and x_E = -x_C (the thesis's R_WE1 = R_WC R_CE with C's axes); then every
+  path point is checked for reach (`model.reach.reach_check`: no configuration,
+  or one within 2 deg of a joint limit or near a singularity, is refused with
+  one line naming the point), with the tool at its length under `task.force_n`.
+- robot 2 (when `robot2.arm` is not none, it holds the work-piece through the
+  soft pad, gripping its back as in the thesis cell, `CellGeometry.X_pad_G`);
+  none: the work-piece is fixed in the world.
+Robot 2's motion (`experiment.task = "task2"`) is the thesis's turn about an
+axis parallel to x_W through a pivot `robot2.pivot_distance_m` below the
+front point (in P), followed by IK at the reference's knots.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import ConfigError, UnreachableError
+from ..model import perturbed, reach_check, robot_from_source
+from ..model.tools import gripper_tool, spring_ball_tool
+from ..sim.config import CellConfig
+from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
+from ..sim.workpiece import WorkpieceModel
+from ..trajectory.surface import Cylinder, Plane, Sphere
+from ..trajectory.surface_path import SurfaceCircle, SurfaceLine, SurfacePolyline, SurfaceSpline, SurfaceTrajectory
+from .robot2 import joint_reference
+
+# IK seeds [deg]: a "ready" pose of each arm family with the tool horizontal [our choice]
+SEEDS_DEG = {
+    "ur3": (0.0, -90.0, 90.0, -90.0, -90.0, 0.0),
+    "ur5": (0.0, -90.0, 90.0, -90.0, -90.0, 0.0),
+    "ur10": (0.0, -90.0, 90.0, -90.0, -90.0, 0.0),
+    "panda": (0.0, -30.0, 0.0, -120.0, 0.0, 90.0, 45.0),
+}
+REACH_POINTS = 24  # path points checked for reach, evenly in time [our choice]
+
+
+def is_scenario(cfg: dict) -> bool:
+    return cfg["experiment.cell"] == "scenario"
+
+
+def pose(xyz, rpy_deg) -> np.ndarray:
+    """(4, 4) from a position [m] and roll-pitch-yaw [deg] about the fixed x, y, z axes: R = Rz(y) Ry(p) Rx(r)."""
+    r, p, y = np.radians(rpy_deg)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                  [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                  [-sp, cp * sr, cp * cr]])
+    return transform(R, np.asarray(xyz, float))
+
+
+def arm(cfg: dict, which: int):
+    """The controller's (nominal) model of robot `which`, or None for robot2.arm = none."""
+    k = f"robot{which}."
+    name = cfg[k + "arm"]
+    if name == "none":
+        return None
+    tool = spring_ball_tool() if which == 1 else gripper_tool()
+    urdf = cfg[k + "urdf"] or None
+    if name == "urdf" and urdf is None:
+        raise ConfigError(f"{k}arm = 'urdf' needs {k}urdf (the URDF file) and {k}tip_link")
+    robot = robot_from_source(name, urdf=urdf, base_link=cfg[k + "base_link"] or None, tip_link=cfg[k + "tip_link"] or None,
+                              X_WB=pose(cfg[k + "base_xyz_m"], cfg[k + "base_rpy_deg"]), tool=tool)
+    if which == 2 and robot.n != 6:
+        raise ConfigError(f"robot2.arm = {name!r} has {robot.n} joints; robot 2 (joint computed torque with the "
+                          "6-vector gains robot2.kp / robot2.kd) takes a 6-joint arm")
+    return robot
+
+
+def plant_arm(cfg: dict, which: int, seed: int):
+    """The plant's copy of robot `which`: perturbed (plant.perturb) with the scenario's spreads."""
+    nominal = arm(cfg, which)
+    if nominal is None or not cfg["plant.perturb"]:
+        return nominal
+    return perturbed(nominal, seed=seed + which - 1, mass_spread=cfg["plant.mass_spread"], com_shift_m=cfg["plant.com_shift_m"],
+                     friction_scale=cfg["plant.friction_scale"], friction_spread=cfg["plant.friction_spread"])
+
+
+def workpiece(cfg: dict, X_WP=None) -> WorkpieceModel:
+    return WorkpieceModel(cfg["workpiece.shape"], radius_m=cfg["workpiece.radius_m"], length_m=cfg["workpiece.length_m"], X_WP=X_WP)
+
+
+def surface(cfg: dict, geometry: CellGeometry):
+    shape = cfg["workpiece.shape"]
+    if shape == "plate":
+        return Plane((geometry.plate.width_m, geometry.plate.height_m))
+    if shape == "cylinder":
+        return Cylinder(cfg["workpiece.radius_m"], cfg["workpiece.length_m"])
+    return Sphere(cfg["workpiece.radius_m"])
+
+
+def X_WP(cfg: dict) -> np.ndarray:
+    """Pose of the work-piece frame P: the front point at workpiece.xyz_m, P turned by workpiece.rpy_deg."""
+    X = pose(cfg["workpiece.xyz_m"], cfg["workpiece.rpy_deg"])
+    X[:3, 3] -= X[:3, :3] @ workpiece(cfg).front_point_P()
+    return X
+
+
+def path(cfg: dict):
+    """The path of phase 3 in surface coordinates (`path.kind`)."""
+    kind, pts = cfg["path.kind"], cfg["path.points_uv_m"]
+    if kind == "circle":
+        return SurfaceCircle.from_start(pts[0], cfg["circle.radius_m"], math.radians(cfg["circle.start_angle_deg"]))
+    need = {"line": 2, "polyline": 2, "spline": 3}[kind]
+    if len(pts) < need or (kind == "line" and len(pts) != 2):
+        count = "exactly 2" if kind == "line" else f"at least {need}"
+        raise ConfigError(f"path.points_uv_m has {len(pts)} points; valid for path.kind = {kind!r}: {count} [u, v] pairs")
+    if kind == "line":
+        return SurfaceLine(pts[0], pts[1])
+    return SurfacePolyline(pts) if kind == "polyline" else SurfaceSpline(pts)
+
+
+def preload_m(cfg: dict) -> float:
+    if not cfg["task.impedance_preload"]:
+        return 0.0
+    k_y = cfg["gains.parallel.k"][1]
+    return cfg["task.force_n"] / k_y if k_y > 0 else 0.0
+
+
+def trajectory(cfg: dict, geometry: CellGeometry) -> SurfaceTrajectory:
+    """The path on the work-piece at its nominal pose, timed by its peak speed, with the preload as depth."""
+    speed = cfg["circle.peak_speed_mps"] if cfg["path.kind"] == "circle" else cfg["path.peak_speed_mps"]
+    return SurfaceTrajectory(surface(cfg, geometry), path(cfg), X_WP(cfg), peak_speed=speed, depth=preload_m(cfg))
+
+
+def _seed(cfg: dict, which: int, robot) -> np.ndarray:
+    s = SEEDS_DEG.get(cfg[f"robot{which}.arm"])
+    return np.radians(s) if s is not None and len(s) == robot.n else np.zeros(robot.n)
+
+
+def home_q1(cfg: dict, robot1, traj: SurfaceTrajectory) -> np.ndarray:
+    """Robot 1's home [rad] (module doc), after checking that every path point is reachable with margin."""
+    f0 = traj.sample_frame(0.0)
+    R_CE = R_WE1 @ rot_z(math.radians(cfg["robot1.tool_yaw_deg"]))  # the thesis's tool axes in C, turned about z_E
+    R_WE = f0.R @ R_CE
+    X_home = transform(R_WE, f0.p - cfg["task.start_distance_m"] * f0.R[:, 1])
+    L0 = robot1.tool_length
+    q_home = reach_check(robot1, [X_home], ["robot 1's home (the approach start)"], _seed(cfg, 1, robot1))[0]
+    ts = np.linspace(0.0, traj.duration, REACH_POINTS)
+    poses, names = [], []
+    for t in ts:
+        f = traj.sample_frame(t)
+        poses.append(transform(f.R @ R_CE, f.p))
+        names.append(f"path point at t = {t:.2f} s (u, v = {f.uv[0]:.3f}, {f.uv[1]:.3f} m)")
+    try:
+        robot1.set_tool_length(robot1.tool.length(cfg["task.force_n"]))  # the spring as it presses
+        reach_check(robot1, poses, names, q_home)
+    finally:
+        robot1.set_tool_length(L0)
+    return q_home
+
+
+def X_WG2(cfg: dict, geometry: CellGeometry, X_WP_: np.ndarray) -> np.ndarray:
+    """Robot 2's tool pose that holds the work-piece at X_WP through the pad (the thesis cell's grip)."""
+    return X_WP_ @ workpiece(cfg).X_P_pad(geometry.plate) @ geometry.X_pad_G()
+
+
+def home_q2(cfg: dict, robot2, geometry: CellGeometry) -> np.ndarray:
+    X = flange_target(robot2, X_WG2(cfg, geometry, X_WP(cfg)))
+    try:
+        return reach_check(robot2, [X], ["robot 2's grip of the work-piece"], _seed(cfg, 2, robot2), frame="flange")[0]
+    except UnreachableError as e:
+        raise UnreachableError(f"{e} (move robot2.base_xyz_m or workpiece.xyz_m)") from None
+
+
+def pivot(cfg: dict) -> np.ndarray:
+    """Robot 2's task-2 pivot: robot2.pivot_distance_m below the front point along -z_P."""
+    X = X_WP(cfg)
+    return X[:3, :3] @ (workpiece(cfg).front_point_P() + np.array([0.0, 0.0, -cfg["robot2.pivot_distance_m"]])) + X[:3, 3]
+
+
+def robot2_motion(cfg: dict, robot2, geometry: CellGeometry, q_home2):
+    """Robot 2's joint reference for task 2 (the swing), or None."""
+    if cfg["experiment.task"] != "task2":
+        return None
+    return joint_reference(robot2, X_WG2(cfg, geometry, X_WP(cfg)), pivot(cfg), math.radians(cfg["robot2.amplitude_deg"]),
+                           cfg["robot2.period_s"], cfg["robot2.periods"], q_home2)
+
+
+def cell_config(cfg: dict, base: CellConfig) -> CellConfig:
+    """The scenario's CellConfig: the thesis cell's settings (`base`) with the scenario's mounting and work-piece."""
+    held = cfg["robot2.arm"] != "none"
+    return replace(base, plate="held" if held else "fixed", robot2=held,
+                   workpiece=workpiece(cfg, None if held else X_WP(cfg)))
