@@ -67,3 +67,88 @@ def test_cli_scenarios_and_template(capsys, tmp_path):
     assert e.value.code == 2
     assert main(["scenario", "new", "--from", "nope"]) == 2
     assert "unknown scenario 'nope'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- scenario cells (any arm, work-piece, path)
+import json  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from compliant.model import source_names  # noqa: E402
+from compliant.tasks import setup  # noqa: E402
+from compliant.tasks.schema import ARMS  # noqa: E402
+
+OURS = tuple(n for n in builtin_names() if n not in ALL)
+FIVE_JOINTS = """<?xml version="1.0"?>
+<robot name="five">
+  <link name="base"/>""" + "".join(
+    f'<link name="l{i}"><inertial><mass value="1"/><origin xyz="0 0 0.05"/>'
+    f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+    f'<joint name="j{i}" type="revolute"><parent link="{"base" if i == 1 else f"l{i - 1}"}"/><child link="l{i}"/>'
+    f'<origin xyz="0 0 0.2"/><axis xyz="0 {i % 2} {1 - i % 2}"/><limit lower="-3" upper="3" effort="50" velocity="2"/></joint>'
+    for i in range(1, 6)) + "</robot>\n"
+
+
+def test_the_schema_names_every_arm_the_sources_build():
+    assert set(ARMS) == set(source_names())
+
+
+def test_there_are_at_least_three_scenarios_of_ours():
+    assert {"ur5-cylinder-line", "panda-plate-circle", "ur5-ur10-plate-swing"} <= set(OURS)
+
+
+@pytest.mark.parametrize("name", OURS)
+def test_each_scenario_of_ours_lays_out_with_every_path_point_in_reach(name):
+    cfg = load_config(name)
+    q1, q2 = setup.scenario_homes(cfg)
+    r1, r2 = setup.controller_robots(cfg)
+    assert r1.in_range(q1) and (q2 is None) == (r2 is None)
+    ph = setup.task_phases(cfg)
+    X = r1.fkine(q1, "tip")  # the home stands off the path's start along the surface normal, tool along it
+    start = ph.path.sample_frame(0.0)
+    assert np.allclose(X[:3, 3] + cfg["task.start_distance_m"] * start.R[:, 1], start.p, atol=1e-6)
+    assert np.allclose(X[:3, 2], start.R[:, 1], atol=1e-6)
+
+
+def _cli(capsys, *args):
+    code = main(list(args))
+    return code, capsys.readouterr().err
+
+
+def test_a_path_out_of_reach_is_refused_before_anything_is_written(capsys, tmp_path):
+    out = tmp_path / "run"
+    code, err = _cli(capsys, "run", "ur5-cylinder-line", "--out", str(out), "--set", "workpiece.xyz_m=[0,2.5,0.3]")
+    assert code == 2 and not out.exists()
+    assert err.startswith("compliant: the scenario's cell cannot be laid out: point") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("sets, message", [
+    ([], "has 5 joints"),
+    (["robot1.tip_link="], "tip link"),
+    (["robot1.tip_link=nope"], "'nope'"),
+    (["robot1.base_link=l3", "robot1.tip_link=l1"], "not a serial chain"),
+])
+def test_a_users_urdf_arm_that_cannot_press_is_a_one_line_error(capsys, tmp_path, sets, message):
+    urdf = tmp_path / "five.urdf"
+    urdf.write_text(FIVE_JOINTS)
+    base = ["robot1.arm=urdf", f"robot1.urdf={urdf}", "robot1.base_link=base", "robot1.tip_link=l5"]
+    overrides = [s for s in base if not any(s.split("=")[0] == o.split("=")[0] for o in sets)] + sets
+    args = ["run", "ur5-cylinder-line", "--out", str(tmp_path / "run")] + [a for s in overrides for a in ("--set", s)]
+    code, err = _cli(capsys, *args)
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_scenario_cell_is_not_served_over_the_network(capsys, tmp_path):
+    code, err = _cli(capsys, "run", "ur5-cylinder-line", "--plant", "udp://127.0.0.1:50250", "--ft", "netft://127.0.0.1:49152")
+    assert code == 2 and "serves the thesis cell only" in err
+
+
+def test_a_urdf_arm_scenario_runs_end_to_end(tmp_path):
+    """The UR5 on the cylinder (example-robot-data URDF, numeric IK, a curved surface) within the issue's targets."""
+    out = tmp_path / "ur5"
+    assert main(["run", "ur5-cylinder-line", "--quiet", "--out", str(out)]) == 0
+    m = json.loads(Path(out, "metrics.json").read_text())
+    assert m["completed"] and not m["safety_events"]
+    assert m["position_error_mm"]["mean"] <= 2.0 and m["force_error_n"]["mean"] <= 3.0, (m["position_error_mm"], m["force_error_n"])

@@ -13,8 +13,9 @@ from ..errors import ConfigError
 from ..tasks import compare, runner
 from ..tasks.experiments import ALL, list_experiments, load_config, resolve, run_name
 from ..tasks.plant_rig import PlantRig
+from ..tasks.scenario_cell import is_scenario
 from ..tasks.schema import reference
-from ..tasks.setup import cell_config
+from ..tasks.setup import cell_config, scenario_homes
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
 from . import serve_cell
@@ -64,6 +65,8 @@ def cmd_run(args) -> int:
     outs = [_out_dir(args.out, name, len(names) > 1) for name in names]
     for cfg, out in zip(cfgs, outs):
         cell_config(cfg)  # the cell's own checks (sim.config), which the runner would meet first
+        if is_scenario(cfg):
+            scenario_homes(cfg)  # a scenario's arms, work-piece and path: every path point in reach
         PlantRig(cfg, getattr(args, "plant", None), getattr(args, "ft", None), getattr(args, "fault", None) or [],
                  key_file=key_file)
         check_out_dir(out, overwrite)

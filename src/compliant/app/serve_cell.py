@@ -27,6 +27,9 @@ def main_serve(cfg: dict, *, host: str, port: int, ft_protocol: str, ft_port: in
     Returns 0, or 1 when a device died (`CellServer.failure`).
     """
     out = out or sys.stdout
+    if cfg["experiment.cell"] != "thesis":  # as tasks.plant_rig: the cell client models the thesis cell only
+        raise ConfigError(f"serve-cell serves the thesis cell only (experiment.cell = 'thesis'); scenario "
+                          f"{cfg['experiment.name']!r} has experiment.cell = {cfg['experiment.cell']!r}: run it in process")
     if not (np.isfinite(duration_s) and duration_s > 0):
         raise ConfigError(f"--duration-s must be > 0 s, got {duration_s!r}")
     if not (np.isfinite(command_timeout_s) and command_timeout_s >= 0):

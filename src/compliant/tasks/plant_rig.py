@@ -218,6 +218,9 @@ class PlantRig:
             if ft is None:
                 raise ConfigError(f"--plant {plant!r} needs --ft netft://HOST:PORT or modbus://HOST:PORT: "
                                   "the robot link carries no wrench")
+            if cfg["experiment.cell"] != "thesis":  # simplification: the robot link's cell client models the thesis cell
+                raise ConfigError(f"--plant {plant!r}: a networked cell serves the thesis cell only (experiment.cell = 'thesis'); "
+                                  f"scenario {cfg['experiment.name']!r} (experiment.cell = {cfg['experiment.cell']!r}) runs in process")
             self.net = (parse_plant_url(plant), parse_ft_url(ft))
             self.key = load_key(key_file)
         self.udp = None

@@ -169,7 +169,7 @@ class Experiment:
         # the controllers' own (nominal) models
         self.r1, self.r2 = setup.controller_robots(cfg)  # r2 None: a scenario whose work-piece is fixed
         self.phases = setup.task_phases(cfg)
-        self.ctl1 = setup.robot1_control(cfg, self.r1, self.phases.approach_axis)
+        self.ctl1 = setup.robot1_control(cfg, self.r1, self.phases.approach_axis, q_home=self.cell.home_q1)
         self.kv1 = setup.velocity_estimator(cfg, self.r1)
         self.wf = setup.wrench_filter(cfg)
         self.safety = setup.safety(cfg, self.r1, clock=clock)

@@ -17,11 +17,14 @@ from ..control.approach import ApproachControl
 from ..control.base import Measurement, Reference
 from ..control.compensation import Compensation
 from ..control.computed_torque import JointComputedTorque
+from ..control.gains import per_joint
 from ..control.hybrid import HybridControl
+from ..control.nullspace import NullSpacePosture
 from ..control.parallel import ParallelControl
 from ..control.safety import SafetyLimits, SafetySupervisor
 from ..control.switching import BumplessSwitch
 from ..control.tuning import impedance_axes, pd_axes
+from ..errors import ConfigError, UnreachableError
 from ..model import perturbed, rx160, rx160l
 from ..model.friction import FrictionModel
 from ..sensors.filters import DifferenceVelocity, KalmanVelocity, KalmanWrench, LowPass
@@ -149,15 +152,19 @@ class Robot1Control:
     selection_contact: np.ndarray  # S of the contact phase, in C (= W axes)
 
 
-def robot1_control(cfg: dict, robot, axis=APPROACH_AXIS) -> Robot1Control:
+def robot1_control(cfg: dict, robot, axis=APPROACH_AXIS, q_home=None) -> Robot1Control:
     """The scheme's motion-control equivalent for the approach, and the scheme itself (thesis 4.2).
 
     The approach is the scheme's motion law with the approach-axis gains of `approach_law_gains`, inside
     `ApproachControl` (friction feed-forward on J^-1 v_d and an approach-axis integral, phase 1 only; ours).
     The contact law is the thesis's, untouched.
     """
+    posture = {}
+    if robot.n > 6 and q_home is not None:  # one posture for every phase: the home (control.nullspace defaults)
+        posture = dict(posture=NullSpacePosture.make(robot.n, q0=q_home))
+
     def kw():
-        return dict(compensation=compensation(cfg, robot),
+        return dict(**posture, compensation=compensation(cfg, robot),
                     orientation="euler" if cfg["control.orientation"] == "euler_xyz" else "rotvec",
                     period_s=cfg["control.period_s"], backend=cfg["control.backend"])
 
@@ -174,7 +181,8 @@ def robot1_control(cfg: dict, robot, axis=APPROACH_AXIS) -> Robot1Control:
     approach = ApproachControl(law, axis, cfg["gains.approach.ki"], cfg["gains.approach.accel_max"],
                                friction_ff=cfg["compensation.approach_friction_ff"])
     joint_comp = compensation(cfg, robot, contact=False)
-    joint = JointComputedTorque(robot, {"kp": list(cfg["gains.joint.kp"]), "kd": list(cfg["gains.joint.kd"])},
+    joint = JointComputedTorque(robot, {"kp": list(per_joint(cfg["gains.joint.kp"], robot.n, "gains.joint.kp")),
+                                        "kd": list(per_joint(cfg["gains.joint.kd"], robot.n, "gains.joint.kd"))},
                                 compensation=joint_comp, period_s=cfg["control.period_s"],
                                 backend=cfg["control.backend"])
     switch = BumplessSwitch(approach, cfg["safety.max_torque_step_nm"], n=robot.n)
@@ -243,13 +251,27 @@ def build_cell(cfg: dict, seed: int) -> Cell:
     return Cell(cc, robot1=r1, robot2=r2, seed=seed, home_q1=q1, home_q2=q2)
 
 
+_HOMES: dict[str, tuple] = {}  # scenario homes by configuration: checked before a run (commands), used by its cell
+
+
 def scenario_homes(cfg: dict, cc: CellConfig | None = None):
-    """A scenario's homes (`scenario_cell.home_q1` / `home_q2`), from the nominal arms (their kinematics are the plant's)."""
-    cc = cell_config(cfg) if cc is None else cc
-    r1, r2 = controller_robots(cfg)
-    q1 = scenario_cell.home_q1(cfg, r1, scenario_cell.trajectory(cfg, cc.geometry))
-    q2 = scenario_cell.home_q2(cfg, r2, cc.geometry) if r2 is not None else None
-    return q1, q2
+    """A scenario's homes (`scenario_cell.home_q1` / `home_q2`), from the nominal arms (their kinematics are the plant's).
+
+    A path point out of reach is a configuration error (ConfigError naming the point and the margin).
+    """
+    key = repr(sorted((k, v) for k, v in cfg.items() if k != "seed"))
+    if key not in _HOMES:
+        cc = cell_config(cfg) if cc is None else cc
+        r1, r2 = controller_robots(cfg)
+        try:
+            q1 = scenario_cell.home_q1(cfg, r1, scenario_cell.trajectory(cfg, cc.geometry))
+            q2 = scenario_cell.home_q2(cfg, r2, cc.geometry) if r2 is not None else None
+        except UnreachableError as e:
+            raise ConfigError(f"the scenario's cell cannot be laid out: {e}") from None
+        _HOMES.clear()  # one scenario at a time
+        _HOMES[key] = (q1, q2)
+    q1, q2 = _HOMES[key]
+    return q1.copy(), None if q2 is None else q2.copy()
 
 
 def task_phases(cfg: dict) -> TaskPhases:
