@@ -107,7 +107,7 @@ def test_control_has_every_scheme_with_targets(micro):
         assert set(r["targets"]) == {"x_floor", "median_us", "p99_us"}
         assert (r["targets"]["x_floor"] is None) == (r["floor"] is None)
     # three targets per scheme with a floor, two for the bare joint PID
-    tg = micro["targets"]
+    tg = [t for t in micro["targets"] if t["subject"] in {r["name"] for r in steps}]
     expected = sum(3 if r["floor"] else 2 for r in steps)
     assert len(tg) == expected
     assert all(t["verdict"].startswith("PASS" if t["passed"] else "MISS") for t in tg)
@@ -120,6 +120,18 @@ def test_cell_rows_are_ratios_to_bare_mj_step(micro):
         assert r["x_floor"] == pytest.approx(r["ms_per_sim_s"] / c["rows"][0]["ms_per_sim_s"])
         assert r["real_time_factor"] == pytest.approx(1e3 / r["ms_per_sim_s"])
     assert c["substeps"] * c["physics_dt_s"] == pytest.approx(c["control_period_s"])
+
+
+def test_cell_build_from_urdf_is_reported_and_a_target(micro):
+    b = micro["sections"]["cell"]["build"]
+    if b is None:
+        pytest.skip("example-robot-data not installed (the build figure is None)")
+    assert b["meshes"] > 0 and b["target_s"] == 2.0
+    assert b["x_floor"] == pytest.approx(b["urdf_s"] / b["dh_s"])
+    (t,) = [t for t in micro["targets"] if t["subject"] == report.BUILD_SUBJECT]
+    assert t["value"] == b["urdf_s"] and t["limit"] == 2.0 and t["relation"] == "<" and t["unit"] == "s"
+    assert f"{b['urdf_s']:.2f} s best" in bench.format_report(micro)
+    assert "**Cell build** from a URDF arm with meshes" in to_markdown(micro)
 
 
 def test_report_json_and_markdown_render(micro):
@@ -229,6 +241,42 @@ def test_end_to_end_short_run_structure():
     if not substeps.WHY_NOT:  # the compiled period is MuJoCo alone: its cost bounds the factor
         cap = 1e6 * run["control_period_s"] / r["plant_period_us"]
         assert f"MuJoCo alone caps this run near {cap:.0f}x real time" in text
+
+
+# the scenarios section on SHORT-like runs: a 5 mm circle, a 1 cm line, fast approach, no settling
+SCENARIOS_SHORT = ["circle.radius_m=0.005", "circle.peak_speed_mps=0.1", "path.points_uv_m=[[-0.005,0],[0.005,0]]",
+                   "task.start_distance_m=0.005", "task.approach_speed_mps=0.05", "task.force_ramp_s=0.2",
+                   "task.settle_s=0"]
+
+
+def test_scenarios_section_ratios_to_the_rx160_run_and_targets():
+    from compliant.bench import cell, scenarios
+
+    if cell.erd_robots_dir() is None:
+        pytest.skip("example-robot-data not installed (the scenario rows are skipped)")
+    res = bench.run(quick=True, sections=("scenarios",), settings=timing.TINY, overrides=SCENARIOS_SHORT)
+    assert not res["errors"], res.get("errors_traceback")
+    sc = res["sections"]["scenarios"]
+    assert sc["rounds"] == 1 and sc["order"] == ["task1-parallel", "ur5-cylinder-line", "panda-plate-circle"]
+    runs = {r["experiment"]: r for r in sc["runs"]}
+    floor = runs["task1-parallel"]
+    assert floor["role"] == "floor" and floor["x_floor"] is None and floor["robot1"] == "rx160"
+    assert runs["ur5-cylinder-line"]["robot1"] == "ur5" and runs["panda-plate-circle"]["robot1"] == "panda"
+    for name in ("ur5-cylinder-line", "panda-plate-circle"):
+        r = runs[name]
+        assert r["cycles"] == round(r["sim_time_s"] / r["control_period_s"]) > 0
+        assert r["x_floor"] == pytest.approx(r["wall_us_per_cycle"] / floor["wall_us_per_cycle"])
+        assert "identification.enabled=false" in r["overrides"]
+        (t,) = [t for t in res["targets"] if t["subject"] == name]
+        assert t["value"] == r["x_floor"] and t["relation"] == "<=" and t["unit"] == "x"
+        assert t["limit"] == {"ur5-cylinder-line": 1.0, "panda-plate-circle": 1.3}[name]
+    # an extra override replaces the section's own short one of the same key, never doubles it
+    ov = runs["panda-plate-circle"]["overrides"]
+    assert "circle.radius_m=0.005" in ov and "circle.radius_m=0.01" not in ov
+    assert "Scenario arms per control period" in bench.format_report(res)
+    assert "| run | arms | us / period |" in to_markdown(res)
+    with pytest.raises(ConfigError, match="rounds = 0"):
+        scenarios.run(rounds=0)
 
 
 def test_memory_child_reports_peaks():

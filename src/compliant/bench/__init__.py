@@ -11,9 +11,11 @@ section         what                                                        floo
 kinematics      fkine, jacob0, jdot_qd, ikine, analytic Jacobian per call   bare Pinocchio
 dynamics        rne, inertia, task_inertia, accel, F/T compensation         bare Pinocchio
 control         one `step` per scheme, median and p99                       Pinocchio work the step needs
-cell            wall time per simulated second of the two-arm cell          bare mj_step
+cell            wall time per simulated second of the two-arm cell;         bare mj_step;
+                building a cell from a URDF arm with meshes                 the RX160 DH cell
 link            robot-link HMAC tag and check per datagram                  untagged encode
 end_to_end      real-time factor of task1/task2-parallel, time shares        (targets)
+scenarios       wall time per control period, UR5 and Panda scenarios          task1-parallel (RX160 pair)
 memory          peak RSS (and tracemalloc peak) of one run, subprocess       --
 ==============  ==========================================================  ==============
 
@@ -30,11 +32,11 @@ import time
 import traceback
 
 from ..errors import ConfigError
-from . import cell, control, dynamics, end_to_end, kinematics, link, memory, timing
+from . import cell, control, dynamics, end_to_end, kinematics, link, memory, scenarios, timing
 from .markdown import to_markdown
 from .report import format_report, targets
 
-SECTIONS = ("kinematics", "dynamics", "control", "cell", "link", "end_to_end", "memory")
+SECTIONS = ("kinematics", "dynamics", "control", "cell", "link", "end_to_end", "scenarios", "memory")
 
 
 def _progress(enabled: bool):
@@ -55,7 +57,7 @@ def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None
 
     settings: timing settings (default `timing.QUICK` or `timing.FULL`); experiments: end-to-end
     experiment names (default task1-parallel, task2-parallel); overrides: `--set` items applied to
-    every end-to-end and memory run (for short test runs); memory_trace: tracemalloc in the memory
+    every end-to-end, scenarios and memory run (for short test runs); memory_trace: tracemalloc in the memory
     run (default: full mode only).
     """
     unknown = [s for s in sections if s not in SECTIONS]
@@ -75,6 +77,7 @@ def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None
         "cell": lambda: cell.run(st, progress=say),
         "link": lambda: link.run(st, progress=say),
         "end_to_end": lambda: end_to_end.run(quick, exps, overrides, progress=say),
+        "scenarios": lambda: scenarios.run(quick, overrides=overrides, progress=say),
         "memory": lambda: memory.measure(exps[-1], overrides, trace),
     }
     for name in SECTIONS:

@@ -59,6 +59,11 @@ def to_markdown(res: dict, command: str | None = None) -> str:
         out += _table(["", "ms / sim s", "x floor", "real-time factor"],
                       [[r["name"], _f(r["ms_per_sim_s"]), _f(r["x_floor"]), _f(r["real_time_factor"], "{:.1f}x")]
                        for r in c["rows"]])
+        b = c.get("build")
+        if b:
+            out += [f"**Cell build** from a URDF arm with meshes ({b['name']}, {b['meshes']} meshes): "
+                    f"{b['urdf_s']:.2f} s best ({b['urdf_s_median']:.2f} s median), target < {b['target_s']:g} s; "
+                    f"the DH cell of the RX160 pair (floor) {b['dh_s']:.2f} s, {_f(b['x_floor'])} x floor.", ""]
     if "link" in S:
         lk = S["link"]
         out += ["**Robot link authentication** (HMAC-SHA256 tag and its check, per datagram, sender and receiver "
@@ -79,6 +84,20 @@ def to_markdown(res: dict, command: str | None = None) -> str:
                         + [f"{100 * r['profile']['shares'].get(k, 0):.0f} % ({r['us_per_cycle'].get(k, 0):.0f})"
                            for k in cats])
         out += _table(["experiment", "real time", "target", "us / cycle"] + cats, rows)
+    if "scenarios" in S:
+        sc = S["scenarios"]
+        out += [f"**Scenario arms** per control period (whole runs, shortened; median of {sc['rounds']} interleaved "
+                f"round(s); MuJoCo us: the physics part, timed on the physics thread):", ""]
+        rows = []
+        for r in sc["runs"]:
+            arms = r["robot1"] + (f" + {r['robot2']}" if r["robot2"] != "none" else "")
+            if r.get("skipped"):
+                rows.append([r["experiment"], arms, "-", "-", "-", f"skipped: {r['skipped']}"])
+                continue
+            rows.append([r["experiment"], arms, _f(r["wall_us_per_cycle"], "{:.0f}"), _f(r["plant_period_us"], "{:.0f}"),
+                         "floor" if r["role"] == "floor" else _f(r["x_floor"]),
+                         "-" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"])
+        out += _table(["run", "arms", "us / period", "MuJoCo us", "x floor", "target"], rows)
     if "memory" in S:
         mm = S["memory"]
         tm = f"; tracemalloc peak {mm['tracemalloc_peak_mb']:.1f} MB" if mm.get("tracemalloc_peak_mb") else ""

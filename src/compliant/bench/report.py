@@ -22,7 +22,7 @@ def _target(subject, metric, value, limit, unit, relation: str) -> dict:
 
 
 def targets(res: dict) -> list[dict]:
-    """Every target of issues 6, 7 and 9 that this result measured."""
+    """Every target of issues 6, 7, 9 and 16 that this result measured."""
     out = []
     ctrl = res.get("sections", {}).get("control")
     if ctrl:
@@ -40,7 +40,19 @@ def targets(res: dict) -> list[dict]:
             lim = e2e["targets_rtf"].get(run["experiment"])
             if lim is not None:
                 out.append(_target(run["experiment"], "real-time factor", run["real_time_factor"], lim, "x", ">="))
+    build = (res.get("sections", {}).get("cell") or {}).get("build")
+    if build:  # issue 16: a cell from a URDF arm with meshes in under 2 s
+        out.append(_target(BUILD_SUBJECT, "build time", build["urdf_s"], build["target_s"], "s", "<"))
+    sc = res.get("sections", {}).get("scenarios")
+    if sc:  # issue 16: per control period, 6-joint arm <= 1.0x and 7-joint <= 1.3x of the RX160 run
+        for run in sc["runs"]:
+            lim = sc["targets_x_floor"].get(run["experiment"])
+            if lim is not None:
+                out.append(_target(run["experiment"], f"us per period / {sc['floor']}", run["x_floor"], lim, "x", "<="))
     return out
+
+
+BUILD_SUBJECT = "cell from a URDF arm with meshes"
 
 
 # ---------------------------------------------------------------------- text table
@@ -81,6 +93,31 @@ def _cell_section(sec: dict) -> list[str]:
     for r in sec["rows"]:
         lines.append(f"  {r['name']:<42}{r['ms_per_sim_s']:>11.2f}{r['x_floor']:>9.2f}{r['real_time_factor']:>10.1f}x")
     lines.append(f"  bare mj_step: {sec['mj_step_us']:.2f} us per call")
+    b = sec.get("build")
+    if b:
+        lines.append(f"  build, {b['name']}, {b['meshes']} meshes: {b['urdf_s']:.2f} s best ({b['urdf_s_median']:.2f} s "
+                     f"median); the DH cell of the RX160 pair {b['dh_s']:.2f} s ({b['dh_s_median']:.2f} s): "
+                     f"{_f(b['x_floor'])} x floor; target < {b['target_s']:g} s")
+    elif "build" in sec:
+        lines.append("  build from a URDF arm with meshes: not measured (example-robot-data not installed)")
+    return lines
+
+
+def _scenarios_section(sec: dict) -> list[str]:
+    lines = [f"Scenario arms per control period (whole runs, shortened; median of {sec['rounds']} interleaved "
+             f"round(s)); floor: {sec['floor']}",
+             f"  {'':<22}{'arms':<18}{'us / period':>12}{'MuJoCo us':>11}{'x floor':>9}  target"]
+    for r in sec["runs"]:
+        arms = r["robot1"] + (f" + {r['robot2']}" if r["robot2"] != "none" else "")
+        if r.get("skipped"):
+            lines.append(f"  {r['experiment']:<22}{arms:<18}  skipped: {r['skipped']}")
+            continue
+        tgt = "[floor]" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"
+        lines.append(f"  {r['experiment']:<22}{arms:<18}{r['wall_us_per_cycle']:>12.0f}"
+                     f"{_f(r['plant_period_us'], '{:.0f}'):>11}{_f(r['x_floor']):>9}  {tgt}"
+                     + ("" if r["completed"] else "  (run did not complete)"))
+    lines.append("  us / period: the runner loop's wall time per control period; MuJoCo us: the physics part "
+                 "(physics thread); x floor: median of the per-round ratios")
     return lines
 
 
@@ -185,6 +222,8 @@ def format_report(res: dict) -> str:
         lines += _link_section(S["link"]) + [""]
     if "end_to_end" in S:
         lines += _e2e_section(S["end_to_end"]) + [""]
+    if "scenarios" in S:
+        lines += _scenarios_section(S["scenarios"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
     tg = res.get("targets", [])
