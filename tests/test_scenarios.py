@@ -152,3 +152,45 @@ def test_a_urdf_arm_scenario_runs_end_to_end(tmp_path):
     m = json.loads(Path(out, "metrics.json").read_text())
     assert m["completed"] and not m["safety_events"]
     assert m["position_error_mm"]["mean"] <= 2.0 and m["force_error_n"]["mean"] <= 3.0, (m["position_error_mm"], m["force_error_n"])
+
+
+# ---------------------------------------------------------------------------- phase-3 force profiles
+from compliant.tasks.phases import force_profile  # noqa: E402
+
+
+def test_force_profiles_ramp_and_sequence():
+    cfg = load_config("task1-parallel", overrides=["force.profile=sequence", "force.sequence=[[5, 20], [12, 40]]"])
+    fp = force_profile(cfg)
+    F = [float(fp.sample(t)[0][1]) for t in (0.0, 4.5, 4.75, 5.0, 11.5, 12.0, 30.0)]
+    assert F == pytest.approx([30.0, 30.0, 25.0, 20.0, 20.0, 40.0, 40.0])
+    ramp = force_profile(load_config("task1-parallel", overrides=["force.profile=ramp", "force.end_n=10"]), 20.0)
+    assert [float(ramp.sample(t)[0][1]) for t in (0.0, 10.0, 20.0, 25.0)] == pytest.approx([30.0, 20.0, 10.0, 10.0])
+    assert force_profile(load_config("task1-parallel")) is None  # constant: the thesis's code path
+
+
+@pytest.mark.parametrize("sets, message", [
+    (["force.sequence=[[0.2, 20]]"], r"force.sequence\[0\] = \[0.2, 20.0\] starts its level change at -0.3 s, before the path starts"),
+    (["force.sequence=[[5, 20], [5.2, 30]]"], r"before force.sequence\[0\] ends at 5 s"),
+    (["force.sequence=[[5, 1]]"], r"force.sequence\[0\]: F = 1 N is invalid; valid: a force in \[5, 80\] N"),
+])
+def test_bad_force_sequences_are_one_line_errors(sets, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config("task1-parallel", overrides=["force.profile=sequence", *sets])
+
+
+def test_the_force_follows_a_sequence_in_closed_loop(tmp_path):
+    """Parallel control (Table 4.2) on the thesis plate: 30 N, then 20 N from 8 s into the circle."""
+    from compliant.analysis.log import read_log  # noqa: PLC0415 (test-local)
+    from compliant.tasks.runner import run_experiment  # noqa: PLC0415 (test-local)
+
+    cfg = load_config("task1-parallel", overrides=["force.profile=sequence", "force.sequence=[[8, 20]]",
+                                                   "identification.enabled=false", "circle.radius_m=0.02"], seed=0)
+    res = run_experiment(cfg, tmp_path / "run", progress=False)
+    assert res.metrics["completed"]
+    log = read_log(tmp_path / "run" / "log")
+    t, ph = log["t"], log["phase"]
+    t3 = t[ph == 3][0]
+    before = (ph == 3) & (t > t3 + 3.0) & (t < t3 + 7.0)
+    after = (ph == 3) & (t > t3 + 9.0)
+    assert np.all(log["f_ref"][before][:, 1] == 30.0) and np.all(log["f_ref"][after][:, 1] == 20.0)
+    assert abs(log["f_e"][before][:, 1].mean() - 30.0) < 1.5 and abs(log["f_e"][after][:, 1].mean() - 20.0) < 1.5

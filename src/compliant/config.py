@@ -23,8 +23,8 @@ except ModuleNotFoundError:  # Python 3.10
 
 from .errors import ConfigError
 
-TYPES = ("float", "int", "bool", "str", "vec3", "vec6", "uvlist")
-UVLIST_MAX = 100  # points of a "uvlist" (a path's via points)
+TYPES = ("float", "int", "bool", "str", "vec3", "vec6", "pairs")
+PAIRS_MAX = 100  # pairs of a "pairs" field (a path's via points, a force sequence)
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class Field:
         lo = "-inf" if self.lo is None else num(self.lo)
         hi = "inf" if self.hi is None else num(self.hi)
         what = {"vec3": "3 numbers, each", "vec6": "6 numbers, each",
-                "uvlist": f"a list of 1 to {UVLIST_MAX} [u, v] pairs, each number"}.get(self.type, "a number")
+                "pairs": f"a list of 1 to {PAIRS_MAX} pairs of numbers [a, b], each number"}.get(self.type, "a number")
         if self.type == "str":
             return "a string"
         kind = "an integer" if self.type == "int" else what
@@ -73,7 +73,7 @@ class Field:
             if self.choices is not None and value not in self.choices:
                 raise bad
             return value
-        if t == "uvlist":
+        if t == "pairs":
             if isinstance(value, str):
                 try:
                     value = json.loads(value)
@@ -83,7 +83,7 @@ class Field:
                 pts = tuple((float(p[0]), float(p[1])) for p in value if len(p) == 2 and not isinstance(p, str))
             except (TypeError, ValueError, KeyError):
                 raise bad from None
-            if (isinstance(value, str) or len(pts) != len(value) or not 1 <= len(pts) <= UVLIST_MAX
+            if (isinstance(value, str) or len(pts) != len(value) or not 1 <= len(pts) <= PAIRS_MAX
                     or any(isinstance(x, bool) for p in value for x in p)
                     or not all(self._in_range(x) for p in pts for x in p)):
                 raise bad

@@ -102,12 +102,35 @@ def check_consistency(cfg: dict) -> None:
     if not f >= 2 * lost:
         raise ConfigError(f"task.force_n = {f:g} N must be at least 2 x safety.contact_loss_n = {2 * lost:g} N, "
                           "or the contact-loss check would trip in normal operation")
+    if cfg["force.profile"] != "constant":
+        check_force_profile(cfg)
     T, dt = cfg["control.period_s"], cfg["control.physics_dt_s"]
     n = T / dt
     if abs(n - round(n)) > 1e-6:  # the cell's own check (sim.config.CellConfig), named by the keys
         raise ConfigError(f"control.period_s = {T:g} s must be a whole multiple of control.physics_dt_s = {dt:g} s "
                           f"(it is {n:.4g} steps)")
     check_approach_gains(cfg)
+
+
+def check_force_profile(cfg: dict) -> None:
+    """The phase-3 force levels of a ramp or sequence: each a force the contact checks accept; sequence times in order."""
+    thr, lost = cfg["task.contact_threshold_n"], cfg["safety.contact_loss_n"]
+    lo = max(5.0, thr, 2 * lost)
+    if cfg["force.profile"] == "ramp":
+        levels = [("force.end_n", cfg["force.end_n"])]
+    else:
+        seq, blend = cfg["force.sequence"], cfg["force.blend_s"]
+        levels = [(f"force.sequence[{i}]", F) for i, (_, F) in enumerate(seq)]
+        for i in range(len(seq)):
+            t_prev = seq[i - 1][0] if i else 0.0
+            if seq[i][0] < t_prev + blend - 1e-12:
+                raise ConfigError(f"force.sequence[{i}] = {list(seq[i])} starts its level change at {seq[i][0] - blend:g} s, before "
+                                  f"{'the path starts' if i == 0 else f'force.sequence[{i - 1}] ends at {t_prev:g} s'}; valid: "
+                                  f"times increasing by at least force.blend_s = {blend:g} s")
+    for key, F in levels:
+        if not lo <= F <= 80.0:
+            raise ConfigError(f"{key}: F = {F:g} N is invalid; valid: a force in [{lo:g}, 80] N (at least "
+                              "task.contact_threshold_n and 2 x safety.contact_loss_n)")
 
 
 def check_approach_gains(cfg: dict) -> None:

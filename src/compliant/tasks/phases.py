@@ -40,7 +40,8 @@ from enum import IntEnum
 import numpy as np
 
 from ..trajectory.circle import CircleArc
-from ..trajectory.force import SmoothForce
+from ..trajectory.force import ConstantForce, SmoothForce
+from ..trajectory.sequence import Sequence
 
 ACCEL_TIME_S = 0.5  # s, the approach speed rises from 0 along a quintic over this time [our choice]
 APPROACH_AXIS = np.array([0.0, 1.0, 0.0])  # +y of W (thesis 4.2)
@@ -115,6 +116,7 @@ class TaskPhases:
     force_reference: bool = True
     preload_m: float = 0.0  # shift of the y reference into the plate (impedance_preload)
     path: object | None = None  # a scenario's SurfaceTrajectory (depth = preload_m); None: the thesis circle
+    force_profile: object | None = None  # phase-3 force along the force axis (a 6-vector trajectory, y); None: force_n
     R_WC0: np.ndarray | None = None  # compliance frame at the path's start (with `path`)
     phase: Phase = Phase.BIAS
     t_phase: float = 0.0
@@ -146,6 +148,7 @@ class TaskPhases:
             start_angle_rad=math.radians(cfg["circle.start_angle_deg"]),
             force_reference=cfg["task.force_reference"],
             preload_m=preload,
+            force_profile=force_profile(cfg),
         )
 
     @property
@@ -215,7 +218,7 @@ class TaskPhases:
         elif phase >= _CIRCLE:  # CIRCLE or DONE
             p, v, a = self.circle.sample(t - self.t_circle)
             f_task = np.zeros(6)
-            f_task[1] = self.force_n
+            f_task[1] = self.force_n if self.force_profile is None else self._force_at(t)
             center = self.circle.center
         elif phase == _SWITCH:
             z = self._zero3
@@ -231,6 +234,10 @@ class TaskPhases:
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
         return TaskReference(p, v, a, self._R, f_d, f_task, phase, center)
 
+
+    def _force_at(self, t: float) -> float:
+        """The phase-3 force level at t (the profile's y component, from the start of the path)."""
+        return float(self.force_profile.sample(t - self.t_circle)[0][1])
 
     def _path_reference(self, t: float, phase: Phase) -> TaskReference:
         """References along a scenario's path (module doc); the phase logic has run."""
@@ -248,7 +255,7 @@ class TaskPhases:
         elif phase >= _CIRCLE:
             smp = self._placed.sample_frame(t - self.t_circle)
             p, v, a, R_WC, w, wd = smp.p, smp.v, smp.a, smp.R, smp.w, smp.wd
-            f_task[:3] = self.force_n * R_WC[:, 1]
+            f_task[:3] = (self.force_n if self.force_profile is None else self._force_at(t)) * R_WC[:, 1]
             center = self._placed.center
         else:  # BIAS
             p, v, a = self._p0.copy(), z.copy(), z.copy()
@@ -256,6 +263,36 @@ class TaskPhases:
         R = self._R if R_WC is R0 else R_WC @ R0.T @ self._R
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
         return TaskReference(p, v, a, R, f_d, f_task, phase, center, R_WC, w, wd)
+
+
+def force_profile(cfg: dict, path_duration_s: float | None = None):
+    """Phase 3's force along the force axis as a 6-vector trajectory (y), or None for the constant task.force_n.
+
+    ramp: a quintic from task.force_n to force.end_n over the path (`path_duration_s`; default the
+    thesis circle's); sequence: task.force_n, then each [t, F] of force.sequence reached at
+    t after the path starts by a quintic of force.blend_s, held in between.
+    """
+    kind = cfg["force.profile"]
+    if kind == "constant":
+        return None
+
+    def y(F):
+        f = np.zeros(6)
+        f[1] = F
+        return f
+
+    F0 = cfg["task.force_n"]
+    if kind == "ramp":
+        T = path_duration_s if path_duration_s is not None else 1.875 * 2.0 * math.pi * cfg["circle.radius_m"] / cfg["circle.peak_speed_mps"]
+        return SmoothForce(y(F0), y(cfg["force.end_n"]), T)
+    blend, segs, t_end, F = cfg["force.blend_s"], [], 0.0, F0
+    for t_i, F_i in cfg["force.sequence"]:
+        hold = t_i - blend - t_end
+        if hold > 1e-12:
+            segs.append(ConstantForce(y(F), hold))
+        segs.append(SmoothForce(y(F), y(F_i), blend))
+        t_end, F = t_i, F_i
+    return Sequence(segs)
 
 
 _APPROACH, _SWITCH, _CIRCLE = Phase.APPROACH, Phase.SWITCH, Phase.CIRCLE  # plain lookups in update

@@ -63,9 +63,19 @@ SCHEMA = Schema(
         F("workpiece.rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of the work-piece frame P in W, roll-pitch-yaw (0: the front faces -y_W, robot 1 presses along +y_W)", "deg", -180.0, 180.0),
         F("path.kind", "str", "circle", "path of phase 3 on the work-piece's surface: circle (the [circle] keys, as the thesis), line, polyline (stops at each vertex) "
           "or spline through path.points_uv_m", choices=("circle", "line", "polyline", "spline")),
-        F("path.points_uv_m", "uvlist", ((0.0, 0.0), (0.0, 0.1)), "line / polyline / spline: the via points in the surface coordinates (u, v) "
+        F("path.points_uv_m", "pairs", ((0.0, 0.0), (0.0, 0.1)), "line / polyline / spline: the via points in the surface coordinates (u, v) "
           "[arc lengths on the surface; on a cylinder u runs around it, v along its axis]; the first is where the tool makes contact", "m", -2.0, 2.0),
         F("path.peak_speed_mps", "float", 0.02, "line / polyline / spline: peak speed along the path (each stroke rest to rest on a quintic)", "m/s", 0.002, 0.1),
+        # ---------------------------------------------------------------- phase 3 force profile (any cell)
+        F("force.profile", "str", "constant", "the force reference of phase 3 along the force axis: constant (task.force_n, the thesis); "
+          "ramp (from task.force_n to force.end_n over the whole path, a quintic); sequence (from task.force_n, then each "
+          "[t, F] of force.sequence: F reached at t s after the path starts, over force.blend_s)", choices=("constant", "ramp", "sequence")),
+        F("force.end_n", "float", 30.0, "ramp: the force at the path's end", "N", 5.0, 80.0,
+          rule="at least task.contact_threshold_n and 2 x safety.contact_loss_n"),
+        F("force.sequence", "pairs", ((10.0, 30.0),), "sequence: [t, F] pairs, t [s] after the path starts (increasing, each at least "
+          "force.blend_s after the one before), F [N] the level reached there", "", 0.0, 600.0,
+          rule="each F in [5, 80] N, at least task.contact_threshold_n and 2 x safety.contact_loss_n"),
+        F("force.blend_s", "float", 0.5, "sequence: each level change is a quintic of this length, ending at its t", "s", 0.05, 10.0),
         # ---------------------------------------------------------------- rates
         F("control.period_s", "float", 0.004, "control period of both robots (thesis: 250 Hz)", "s", 0.001, 0.01,
           rule="a whole multiple of control.physics_dt_s"),

@@ -33,7 +33,7 @@ from ..sim.config import CellConfig
 from ..sim.geometry import CellGeometry
 from ..sim.sensors import FTSensorConfig
 from . import scenario_cell
-from .phases import APPROACH_AXIS, TaskPhases
+from .phases import APPROACH_AXIS, TaskPhases, force_profile
 
 _AX = 1  # the approach axis (APPROACH_AXIS, +y of W) in the gain vectors of the compliance frame (C has W's axes)
 
@@ -280,6 +280,7 @@ def task_phases(cfg: dict) -> TaskPhases:
     if scenario_cell.is_scenario(cfg):
         ph.path = scenario_cell.trajectory(cfg, cell_config(cfg).geometry)
         ph.R_WC0 = ph.path.sample_frame(0.0).R
+        ph.force_profile = force_profile(cfg, ph.path.duration)
     return ph
 
 
