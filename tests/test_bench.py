@@ -266,6 +266,7 @@ def test_scenarios_section_ratios_to_the_rx160_run_and_targets():
         r = runs[name]
         assert r["cycles"] == round(r["sim_time_s"] / r["control_period_s"]) > 0
         assert r["x_floor"] == pytest.approx(r["wall_us_per_cycle"] / floor["wall_us_per_cycle"])
+        assert r["x_floor_best"] == pytest.approx(r["x_floor"])  # one round: best = median
         assert "identification.enabled=false" in r["overrides"]
         (t,) = [t for t in res["targets"] if t["subject"] == name]
         assert t["value"] == r["x_floor"] and t["relation"] == "<=" and t["unit"] == "x"
@@ -277,6 +278,33 @@ def test_scenarios_section_ratios_to_the_rx160_run_and_targets():
     assert "| run | arms | us / period |" in to_markdown(res)
     with pytest.raises(ConfigError, match="rounds = 0"):
         scenarios.run(rounds=0)
+
+
+def test_scenarios_rounds_interleave_and_ratio_per_round(monkeypatch):
+    """The bookkeeping on made-up run figures (no simulation): order, per-round ratios, medians, bests."""
+    from compliant.bench import cell, scenarios
+
+    if cell.erd_robots_dir() is None:
+        pytest.skip("example-robot-data not installed (the scenario rows are skipped)")
+    us = {"task1-parallel": [400.0, 800.0, 500.0], "ur5-cylinder-line": [440.0, 720.0, 600.0],
+          "panda-plate-circle": [500.0, 1200.0, 450.0]}
+    order = []
+
+    def fake_run_once(name, overrides=()):
+        i = sum(1 for n in order if n == name)
+        order.append(name)
+        return {"wall_us_per_cycle": us[name][i], "plant_period_us": 100.0, "cycles": 10, "sim_time_s": 0.04,
+                "control_period_s": 0.004, "completed": True}
+
+    monkeypatch.setattr(scenarios, "run_once", fake_run_once)
+    sc = scenarios.run(rounds=3)
+    assert order == ["task1-parallel", "ur5-cylinder-line", "panda-plate-circle"] * 3
+    runs = {r["experiment"]: r for r in sc["runs"]}
+    assert runs["task1-parallel"]["wall_us_per_cycle"] == 500.0
+    ur5, panda = runs["ur5-cylinder-line"], runs["panda-plate-circle"]
+    assert ur5["x_floor_rounds"] == pytest.approx([1.1, 0.9, 1.2]) and ur5["x_floor"] == pytest.approx(1.1)
+    assert panda["x_floor"] == pytest.approx(1.25) and panda["x_floor_best"] == pytest.approx(450 / 400)
+    assert ur5["x_floor_best"] == pytest.approx(440 / 400) and ur5["wall_us_per_cycle"] == 600.0
 
 
 def test_memory_child_reports_peaks():

@@ -92,12 +92,12 @@ def to_markdown(res: dict, command: str | None = None) -> str:
         for r in sc["runs"]:
             arms = r["robot1"] + (f" + {r['robot2']}" if r["robot2"] != "none" else "")
             if r.get("skipped"):
-                rows.append([r["experiment"], arms, "-", "-", "-", f"skipped: {r['skipped']}"])
+                rows.append([r["experiment"], arms, "-", "-", "-", "-", f"skipped: {r['skipped']}"])
                 continue
             rows.append([r["experiment"], arms, _f(r["wall_us_per_cycle"], "{:.0f}"), _f(r["plant_period_us"], "{:.0f}"),
-                         "floor" if r["role"] == "floor" else _f(r["x_floor"]),
+                         "floor" if r["role"] == "floor" else _f(r["x_floor"]), _f(r.get("x_floor_best")),
                          "-" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"])
-        out += _table(["run", "arms", "us / period", "MuJoCo us", "x floor", "target"], rows)
+        out += _table(["run", "arms", "us / period", "MuJoCo us", "x floor (median)", "x best", "target"], rows)
     if "memory" in S:
         mm = S["memory"]
         tm = f"; tracemalloc peak {mm['tracemalloc_peak_mb']:.1f} MB" if mm.get("tracemalloc_peak_mb") else ""

@@ -106,7 +106,7 @@ def _cell_section(sec: dict) -> list[str]:
 def _scenarios_section(sec: dict) -> list[str]:
     lines = [f"Scenario arms per control period (whole runs, shortened; median of {sec['rounds']} interleaved "
              f"round(s)); floor: {sec['floor']}",
-             f"  {'':<22}{'arms':<18}{'us / period':>12}{'MuJoCo us':>11}{'x floor':>9}  target"]
+             f"  {'':<22}{'arms':<18}{'us / period':>12}{'MuJoCo us':>11}{'x floor':>9}{'x best':>8}  target"]
     for r in sec["runs"]:
         arms = r["robot1"] + (f" + {r['robot2']}" if r["robot2"] != "none" else "")
         if r.get("skipped"):
@@ -114,10 +114,10 @@ def _scenarios_section(sec: dict) -> list[str]:
             continue
         tgt = "[floor]" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"
         lines.append(f"  {r['experiment']:<22}{arms:<18}{r['wall_us_per_cycle']:>12.0f}"
-                     f"{_f(r['plant_period_us'], '{:.0f}'):>11}{_f(r['x_floor']):>9}  {tgt}"
+                     f"{_f(r['plant_period_us'], '{:.0f}'):>11}{_f(r['x_floor']):>9}{_f(r.get('x_floor_best')):>8}  {tgt}"
                      + ("" if r["completed"] else "  (run did not complete)"))
     lines.append("  us / period: the runner loop's wall time per control period; MuJoCo us: the physics part "
-                 "(physics thread); x floor: median of the per-round ratios")
+                 "(physics thread); x floor: median of the per-round ratios; x best: best run / the floor's best run")
     return lines
 
 

@@ -24,7 +24,11 @@ identification off, a 1 cm circle or a 4 cm line); the per-period cost
 does not depend on the length of the path, the wall time of the section
 does. Rounds are interleaved -- floor, ur5, panda, floor, ... -- so a
 drift of the shared host hits both sides of a ratio; x floor is the median
-of the per-round ratios. Quick mode: one round; full mode: three (median).
+of the per-round ratios (the target's figure); ``x_floor_best``, the
+ratio of the two sides' best runs, is reported beside it: contention on a
+shared host only adds time, and with the physics thread on the second
+core a busy host slows a whole run 2-4x, which interleaving whole runs
+does not cancel. Quick mode: one round; full mode: three (median).
 Without example-robot-data the two scenario rows are skipped (None).
 """
 
@@ -80,6 +84,7 @@ def run(quick: bool = True, rounds: int | None = None, overrides=(), progress=No
             continue
         us = [r["wall_us_per_cycle"] for r in rs]
         row |= {"wall_us_per_cycle": statistics.median(us), "wall_us_per_cycle_runs": us,
+                "wall_us_per_cycle_best": min(us),
                 "plant_period_us": _median_or_none(r["plant_period_us"] for r in rs),
                 "cycles": rs[0]["cycles"], "sim_time_s": rs[0]["sim_time_s"],
                 "control_period_s": rs[0]["control_period_s"], "completed": all(r["completed"] for r in rs)}
@@ -87,7 +92,8 @@ def run(quick: bool = True, rounds: int | None = None, overrides=(), progress=No
             row["x_floor"] = None
         else:
             pairs = [r["wall_us_per_cycle"] / f["wall_us_per_cycle"] for r, f in zip(rs, floor, strict=True)]
-            row |= {"x_floor": statistics.median(pairs), "x_floor_rounds": pairs}
+            best = min(f["wall_us_per_cycle"] for f in floor)
+            row |= {"x_floor": statistics.median(pairs), "x_floor_rounds": pairs, "x_floor_best": min(us) / best}
         runs.append(row)
     return {"floor": FLOOR, "rounds": n, "order": list(names), "runs": runs, "targets_x_floor": dict(TARGET_X_FLOOR)}
 
