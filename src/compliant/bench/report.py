@@ -233,7 +233,7 @@ def format_report(res: dict) -> str:
         subjects = list(dict.fromkeys(x["subject"] for x in tg))
         w = max(len(s) for s in subjects) + 2
         for subj in subjects:
-            parts = [f"{x['metric']} {_f(x['value'], '{:.1f}')} {x['unit']} ({x['relation']} {x['limit']:g}): "
+            parts = [f"{x['metric']} {_f(x['value'], '{:.2f}')} {x['unit']} ({x['relation']} {x['limit']:g}): "
                      f"{x['verdict']}" for x in tg if x["subject"] == subj]
             lines.append(f"  {subj:<{w}}" + "; ".join(parts))
     for name, err in res.get("errors", {}).items():
