@@ -22,7 +22,7 @@ from compliant.tasks.setup import cell_config
 
 def test_every_builtin_experiment_loads_and_validates():
     names = [n for n, _ in list_experiments()]
-    assert names == list(ALL)
+    assert names[:6] == list(ALL)  # the thesis's six first, then the scenarios of ours (tests/test_scenarios.py)
     for n in ALL:
         cfg = load_config(n)
         assert cfg["experiment.name"] == n

@@ -194,3 +194,65 @@ def test_the_force_follows_a_sequence_in_closed_loop(tmp_path):
     after = (ph == 3) & (t > t3 + 9.0)
     assert np.all(log["f_ref"][before][:, 1] == 30.0) and np.all(log["f_ref"][after][:, 1] == 20.0)
     assert abs(log["f_e"][before][:, 1].mean() - 30.0) < 1.5 and abs(log["f_e"][after][:, 1].mean() - 20.0) < 1.5
+
+
+# ---------------------------------------------------------------------------- found in review: refused before anything is written
+from compliant.tasks import runner, scenario_cell  # noqa: E402
+
+
+def test_scenario_home_stands_off_the_surface_by_start_distance_with_the_impedance_preload():
+    """The preload (force_n / K_y into the surface, Z3) moves the reference, not the home's stand-off."""
+    cfg = load_config("ur5-cylinder-line", overrides=[
+        "task.impedance_preload=true", "gains.parallel.k=[5500,1500,5750,4700,4500,5000]", "task.force_n=30"])
+    q1, _ = setup.scenario_homes(cfg)
+    r1, _ = setup.controller_robots(cfg)
+    tip = r1.fkine(q1, "tip")[:3, 3]
+    tr = scenario_cell.trajectory(cfg, setup.cell_config(cfg).geometry)
+    assert tr.depth == pytest.approx(0.02)
+    gap = float((tr.point_W(*tr.path.start_uv) - tip) @ tr.sample_frame(0.0).R[:, 1])
+    assert gap == pytest.approx(cfg["task.start_distance_m"], abs=1e-6)
+
+
+@pytest.mark.parametrize("sets, message", [
+    # identification's three orientations need the tool axis horizontal at home
+    (["workpiece.shape=sphere", "path.points_uv_m=[[0,0.05],[0,0.1]]"], "identification at robot 1's home"),
+    # a held piece whose pad would ring at the physics step (sim.scene)
+    (["workpiece.shape=sphere", "workpiece.radius_m=0.05", "robot2.arm=ur10", "robot2.base_xyz_m=[0,1.2,0]",
+      "path.points_uv_m=[[0,0],[0,0.03]]"], "rings on its pad"),
+    (["experiment.task=task2"], "robot2.arm = 'none'"),
+    (["robot1.urdf=/nonexistent/arm.urdf"], "is read only with robot1.arm = 'urdf'"),
+])
+def test_a_scenario_the_run_would_refuse_is_refused_before_anything_is_written(capsys, tmp_path, monkeypatch, sets, message):
+    def ran(*a, **k):
+        raise AssertionError(f"the run started with {sets}")
+
+    monkeypatch.setattr(runner, "run_experiment", ran)
+    out = tmp_path / "run"
+    code, err = _cli(capsys, "run", "ur5-cylinder-line", "--quiet", "--out", str(out), *[a for s in sets for a in ("--set", s)])
+    assert code == 2 and message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("sets", [["robot1.arm=ur5"], ["workpiece.shape=cylinder"], ["path.kind=line"]])
+def test_scenario_keys_in_a_thesis_cell_are_refused_not_ignored(sets):
+    with pytest.raises(ConfigError, match="applies to a scenario cell only; valid: experiment.cell = 'scenario'"):
+        load_config("task2-parallel", overrides=sets)
+
+
+def test_robot2_that_cannot_follow_the_swing_is_refused_before_anything_is_written(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "run_experiment", lambda *a, **k: pytest.fail("the run started"))
+    out = tmp_path / "run"
+    code, err = _cli(capsys, "run", "ur5-ur10-plate-swing", "--quiet", "--out", str(out),
+                     "--set", "robot2.base_xyz_m=[0,1.96,0]", "--set", "robot2.amplitude_deg=6")
+    assert code == 2 and "robot 2 cannot turn the work-piece" in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_a_moved_base_carries_its_meshes_in_its_own_frame():
+    """Base meshes are given in the base frame B (the scene puts the base body at X_WB): moving the base moves nothing in B."""
+    from compliant.model import robot_from_source  # noqa: PLC0415 (test-local)
+
+    X = scenario_cell.pose((0.0, 1.2, 0.0), (0.0, 0.0, 90.0))
+    at_origin = {i: V for i, V in enumerate(robot_from_source("ur10").visuals) if V[0] == 0}
+    moved = {i: V for i, V in enumerate(robot_from_source("ur10", X_WB=X).visuals) if V[0] == 0}
+    assert at_origin and all(np.allclose(at_origin[i][1], moved[i][1]) for i in at_origin)

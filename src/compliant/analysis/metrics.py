@@ -10,7 +10,7 @@ first phase-3 sample. The thesis's statistics are of the absolute error:
 - `force_error_n`: of the logged `e_f = f_e_y - f_ref_y` (N).
 - `tip_y_range_mm`: peak-to-peak range of the tip along the W y axis (the
   force axis of the compliance frame), `max(p_y) - min(p_y)` over the window,
-  mm; what the thesis calls the "maximum displacement" (its ~60 mm in task 2
+  mm (a scenario: along its force axis at the path's start); what the thesis calls the "maximum displacement" (its ~60 mm in task 2
   is the plate's swing from one extreme to the other). `tip_y_offset_max_mm`:
   the largest `|p_y - p_y(t3)|` over the window, the offset from where the
   tip was when phase 3 began (what the travel figure plots), mm.
@@ -138,14 +138,15 @@ def evaluation_window(log, settle_s: float) -> np.ndarray:
 
 
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
-                    contact_axis: int | None = None) -> dict:
+                    contact_axis: int | None = None, normal_axis=None) -> dict:
     """Metrics of one run from its log (group name -> array, as `read_log` returns).
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
     `euler` (N, 3) [rad] and `f_true` (N, >= 3) [N]. `contact_loss_n`: the
     true force below which contact counts as lost (`contact_lost_s`). See the
     module docstring for the definitions; lengths are returned in mm and
-    angles in degrees.
+    angles in degrees. `normal_axis` (3,): the direction the `tip_y_*` figures measure along
+    (a scenario's force axis at the start of its path); None: the y axis of W (the thesis's).
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
             and contact_loss_n >= 0):
@@ -162,11 +163,16 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
 
     n = int(w.sum())
     tw = t[w]
-    y_range = float((p[:, 1].max() - p[:, 1].min()) * 1e3) if n else None
+    if normal_axis is None:
+        py, p_all = p[:, 1], _need(log, "p", 3)[:, 1]
+    else:
+        axis = np.asarray(normal_axis, float)
+        py, p_all = p @ axis, _need(log, "p", 3) @ axis
+    y_range = float((py.max() - py.min()) * 1e3) if n else None
     y_offset = None
     if n:
-        y3 = _need(log, "p", 3)[np.flatnonzero(_need(log, "phase") == PHASE_CIRCLE)[0], 1]
-        y_offset = float(np.abs(p[:, 1] - y3).max() * 1e3)
+        y3 = p_all[np.flatnonzero(_need(log, "phase") == PHASE_CIRCLE)[0]]
+        y_offset = float(np.abs(py - y3).max() * 1e3)
     out = {
         "settle_s": float(settle_s),
         "window_s": [float(tw[0]), float(tw[-1])] if n else None,

@@ -15,7 +15,7 @@ from ..tasks.experiments import ALL, list_experiments, load_config, resolve, run
 from ..tasks.plant_rig import PlantRig
 from ..tasks.scenario_cell import is_scenario
 from ..tasks.schema import reference
-from ..tasks.setup import cell_config, scenario_homes
+from ..tasks.setup import cell_config, check_scenario
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
 from . import serve_cell
@@ -66,7 +66,7 @@ def cmd_run(args) -> int:
     for cfg, out in zip(cfgs, outs):
         cell_config(cfg)  # the cell's own checks (sim.config), which the runner would meet first
         if is_scenario(cfg):
-            scenario_homes(cfg)  # a scenario's arms, work-piece and path: every path point in reach
+            check_scenario(cfg)  # a scenario's arms, work-piece, path, identification and robot 2's motion
         PlantRig(cfg, getattr(args, "plant", None), getattr(args, "ft", None), getattr(args, "fault", None) or [],
                  key_file=key_file)
         check_out_dir(out, overwrite)

@@ -320,7 +320,8 @@ def robot_from_urdf(
                              sensor_mount_rad=sensor_mount_rad, armature=armature)
     robot.friction = FrictionModel(estimated_friction(robot.limits.tau_max))
     if geoms:
-        robot.visuals = _visuals(*geoms, {0: X_WU, n: X_JT.inverse()})
+        # joint 0's geometry in the base frame B (the scene's base body sits at X_WB): U -> B is base.placement^-1
+        robot.visuals = _visuals(*geoms, {0: base.placement.inverse(), n: X_JT.inverse()})
     return robot
 
 

@@ -104,12 +104,37 @@ def check_consistency(cfg: dict) -> None:
                           "or the contact-loss check would trip in normal operation")
     if cfg["force.profile"] != "constant":
         check_force_profile(cfg)
+    check_cell_keys(cfg)
     T, dt = cfg["control.period_s"], cfg["control.physics_dt_s"]
     n = T / dt
     if abs(n - round(n)) > 1e-6:  # the cell's own check (sim.config.CellConfig), named by the keys
         raise ConfigError(f"control.period_s = {T:g} s must be a whole multiple of control.physics_dt_s = {dt:g} s "
                           f"(it is {n:.4g} steps)")
     check_approach_gains(cfg)
+
+
+# the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
+SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.")
+SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg")
+
+
+def check_cell_keys(cfg: dict) -> None:
+    """A key the run's cell would not read is refused, not ignored (ConfigError naming it)."""
+    if cfg["experiment.cell"] == "thesis":
+        for key, f in SCHEMA.fields.items():
+            if (key.startswith(SCENARIO_SECTIONS) or key in SCENARIO_KEYS_ROBOT2) and cfg[key] != f.default:
+                raise ConfigError(f"{key} = {cfg[key]!r} applies to a scenario cell only; valid: experiment.cell = 'scenario' "
+                                  f"with it, or the default {f.default!r} (the thesis cell lays out its RX160 pair and plate)")
+        return
+    for k in ("robot1.", "robot2."):
+        if cfg[k + "arm"] != "urdf":
+            for name in ("urdf", "base_link", "tip_link"):
+                if cfg[k + name]:
+                    raise ConfigError(f"{k}{name} = {cfg[k + name]!r} is read only with {k}arm = 'urdf' (it is "
+                                      f"{cfg[k + 'arm']!r}); valid: {k}arm = 'urdf', or leave {k}{name} empty")
+    if cfg["experiment.task"] == "task2" and cfg["robot2.arm"] == "none":
+        raise ConfigError("experiment.task = 'task2' moves the work-piece with robot 2, but robot2.arm = 'none'; valid: "
+                          "task1 (the work-piece fixed), or a robot 2 arm")
 
 
 def check_force_profile(cfg: dict) -> None:

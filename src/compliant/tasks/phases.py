@@ -134,10 +134,7 @@ class TaskPhases:
 
     @classmethod
     def from_config(cls, cfg: dict) -> TaskPhases:
-        preload = 0.0
-        if cfg["task.impedance_preload"]:
-            k_y = cfg["gains.parallel.k"][1]
-            preload = cfg["task.force_n"] / k_y if k_y > 0 else 0.0
+        preload = preload_m(cfg)
         return cls(
             force_n=cfg["task.force_n"],
             contact_threshold_n=cfg["task.contact_threshold_n"],
@@ -263,6 +260,14 @@ class TaskPhases:
         R = self._R if R_WC is R0 else R_WC @ R0.T @ self._R
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
         return TaskReference(p, v, a, R, f_d, f_task, phase, center, R_WC, w, wd)
+
+
+def preload_m(cfg: dict) -> float:
+    """`task.impedance_preload`: the shift of the reference into the surface, force_n / K_y (else 0)."""
+    if not cfg["task.impedance_preload"]:
+        return 0.0
+    k_y = cfg["gains.parallel.k"][1]
+    return cfg["task.force_n"] / k_y if k_y > 0 else 0.0
 
 
 def force_profile(cfg: dict, path_duration_s: float | None = None):

@@ -430,7 +430,7 @@ class Experiment:
             self.ref2.q[:] = self.cell.home_q2
         if scenario_cell.is_scenario(cfg):
             if self.r2 is not None:
-                self.q2_traj = scenario_cell.robot2_motion(cfg, self.r2, self.cell.config.geometry, self.cell.home_q2)
+                self.q2_traj = setup.scenario_robot2_motion(cfg, self.r2, self.cell.config.geometry, self.cell.home_q2)
         elif cfg["experiment.task"] == "task2":
             g = self.cell.config.geometry
             self.q2_traj = joint_reference(self.r2, g.X_WG2(0.0), g.pivot, math.radians(cfg["robot2.amplitude_deg"]),
@@ -447,7 +447,8 @@ class Experiment:
         wall = time.perf_counter() - wall0
         progress.close()
         log = read_log(self.out_dir / LOG_DIRNAME)
-        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"])
+        axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
+        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis)
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}

@@ -27,7 +27,9 @@ front point (in P), followed by IK at the reference's knots.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -39,6 +41,7 @@ from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
 from ..sim.workpiece import WorkpieceModel
 from ..trajectory.surface import Cylinder, Plane, Sphere
 from ..trajectory.surface_path import SurfaceCircle, SurfaceLine, SurfacePolyline, SurfaceSpline, SurfaceTrajectory
+from .phases import preload_m
 from .robot2 import joint_reference
 
 # IK seeds [deg]: a "ready" pose of each arm family with the tool horizontal [our choice]
@@ -75,8 +78,18 @@ def arm(cfg: dict, which: int):
     urdf = cfg[k + "urdf"] or None
     if name == "urdf" and urdf is None:
         raise ConfigError(f"{k}arm = 'urdf' needs {k}urdf (the URDF file) and {k}tip_link")
-    robot = robot_from_source(name, urdf=urdf, base_link=cfg[k + "base_link"] or None, tip_link=cfg[k + "tip_link"] or None,
-                              X_WB=pose(cfg[k + "base_xyz_m"], cfg[k + "base_rpy_deg"]), tool=tool)
+    kw = dict(urdf=urdf, base_link=cfg[k + "base_link"] or None, tip_link=cfg[k + "tip_link"] or None,
+              X_WB=pose(cfg[k + "base_xyz_m"], cfg[k + "base_rpy_deg"]), tool=tool)
+    if urdf is not None:  # package:// URIs: the folders above the URDF (ROS layout: <dir>/<package>/urdf/arm.urdf)
+        kw["package_dirs"] = [str(d) for d in Path(urdf).resolve().parents][:4]
+    try:
+        robot = robot_from_source(name, **kw)
+    except ConfigError as e:
+        if "cannot load its meshes" not in str(e):
+            raise
+        # the meshes are visual only: draw the arm with capsules rather than refuse it
+        warnings.warn(f"{k}urdf: {e}; the arm is drawn with capsules", stacklevel=2)
+        robot = robot_from_source(name, visuals=False, **kw)
     if which == 2 and robot.n != 6:
         raise ConfigError(f"robot2.arm = {name!r} has {robot.n} joints; robot 2 (joint computed torque with the "
                           "6-vector gains robot2.kp / robot2.kd) takes a 6-joint arm")
@@ -120,17 +133,11 @@ def path(cfg: dict):
     need = {"line": 2, "polyline": 2, "spline": 3}[kind]
     if len(pts) < need or (kind == "line" and len(pts) != 2):
         count = "exactly 2" if kind == "line" else f"at least {need}"
-        raise ConfigError(f"path.points_uv_m has {len(pts)} points; valid for path.kind = {kind!r}: {count} [u, v] pairs")
+        raise ConfigError(f"path.points_uv_m has {len(pts)} point{'s' if len(pts) != 1 else ''}; valid for path.kind = "
+                          f"{kind!r}: {count} [u, v] pairs")
     if kind == "line":
         return SurfaceLine(pts[0], pts[1])
     return SurfacePolyline(pts) if kind == "polyline" else SurfaceSpline(pts)
-
-
-def preload_m(cfg: dict) -> float:
-    if not cfg["task.impedance_preload"]:
-        return 0.0
-    k_y = cfg["gains.parallel.k"][1]
-    return cfg["task.force_n"] / k_y if k_y > 0 else 0.0
 
 
 def trajectory(cfg: dict, geometry: CellGeometry) -> SurfaceTrajectory:
@@ -149,7 +156,8 @@ def home_q1(cfg: dict, robot1, traj: SurfaceTrajectory) -> np.ndarray:
     f0 = traj.sample_frame(0.0)
     R_CE = R_WE1 @ rot_z(math.radians(cfg["robot1.tool_yaw_deg"]))  # the thesis's tool axes in C, turned about z_E
     R_WE = f0.R @ R_CE
-    X_home = transform(R_WE, f0.p - cfg["task.start_distance_m"] * f0.R[:, 1])
+    p_surface = f0.p - traj.depth * f0.R[:, 1]  # the reference presses `depth` into the surface (the preload)
+    X_home = transform(R_WE, p_surface - cfg["task.start_distance_m"] * f0.R[:, 1])
     L0 = robot1.tool_length
     q_home = reach_check(robot1, [X_home], ["robot 1's home (the approach start)"], _seed(cfg, 1, robot1))[0]
     ts = np.linspace(0.0, traj.duration, REACH_POINTS)

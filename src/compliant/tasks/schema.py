@@ -24,6 +24,7 @@ PARALLEL_KFD = (0.0, 4.0, 0.0, 0.0, 0.0, 0.0)
 PARALLEL_KFI = (0.0, 13.0, 0.0, 0.0, 0.0, 0.0)
 
 POS = dict(lo=0.0, hi=1e6)
+SC = dict(rule="read with experiment.cell = 'scenario' only")  # the thesis cell refuses a changed value (check_cell_keys)
 # the arms a scenario may name: built-ins, example-robot-data models (model.sources.EXAMPLE_ROBOTS, checked equal by a test), a URDF
 ARMS = ("rx160", "rx160l", "ur3", "ur5", "ur10", "panda", "urdf")
 
@@ -40,32 +41,32 @@ SCHEMA = Schema(
         # ---------------------------------------------------------------- the arms (experiment.cell = "scenario")
         F("robot1.arm", "str", "rx160", "robot 1 (presses with the spring tool and the F/T sensor): a built-in (rx160, rx160l), an "
           "example-robot-data arm (ur3, ur5, ur10, panda; pip install 'compliant[robots]') or urdf (robot1.urdf with its base and tip links)",
-          choices=ARMS),
-        F("robot1.urdf", "str", "", "URDF file of robot 1 when robot1.arm = 'urdf' (relative to the working folder, or absolute)"),
-        F("robot1.base_link", "str", "", "base link of robot 1's URDF (empty: the URDF's root link)"),
-        F("robot1.tip_link", "str", "", "tip (flange) link of robot 1's URDF; the tool is mounted along its z axis"),
-        F("robot1.base_xyz_m", "vec3", (0.0, 0.0, 0.0), "position of robot 1's base in W (scenario cells)", "m", -5.0, 5.0),
-        F("robot1.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 1's base in W: roll, pitch, yaw about the fixed x, y, z axes (scenario cells)", "deg", -180.0, 180.0),
+          choices=ARMS, **SC),
+        F("robot1.urdf", "str", "", "URDF file of robot 1 when robot1.arm = 'urdf' (relative to the working folder, or absolute)", **SC),
+        F("robot1.base_link", "str", "", "base link of robot 1's URDF (empty: the URDF's root link)", **SC),
+        F("robot1.tip_link", "str", "", "tip (flange) link of robot 1's URDF; the tool is mounted along its z axis", **SC),
+        F("robot1.base_xyz_m", "vec3", (0.0, 0.0, 0.0), "position of robot 1's base in W (scenario cells)", "m", -5.0, 5.0, **SC),
+        F("robot1.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 1's base in W: roll, pitch, yaw about the fixed x, y, z axes (scenario cells)", "deg", -180.0, 180.0, **SC),
         F("robot1.tool_yaw_deg", "float", 0.0, "turn of robot 1's tool about its own axis (the approach axis) at home, from x_E = -x_C (the thesis's); "
-          "the ball tool does not care, a wrist near a joint limit does (scenario cells)", "deg", -180.0, 180.0),
+          "the ball tool does not care, a wrist near a joint limit does (scenario cells)", "deg", -180.0, 180.0, **SC),
         F("robot2.arm", "str", "rx160l", "robot 2 (holds the work-piece through the soft pad; rigid gripper): a built-in, an example-robot-data arm, urdf, "
-          "or none (the work-piece is fixed in the world)", choices=ARMS + ("none",)),
-        F("robot2.urdf", "str", "", "URDF file of robot 2 when robot2.arm = 'urdf'"),
-        F("robot2.base_link", "str", "", "base link of robot 2's URDF (empty: the root link)"),
-        F("robot2.tip_link", "str", "", "tip (flange) link of robot 2's URDF"),
-        F("robot2.base_xyz_m", "vec3", (2.43, -0.28, 0.0), "position of robot 2's base in W (scenario cells; the thesis layout's by default)", "m", -5.0, 5.0),
-        F("robot2.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 2's base in W, roll-pitch-yaw (scenario cells)", "deg", -180.0, 180.0),
+          "or none (the work-piece is fixed in the world)", choices=ARMS + ("none",), **SC),
+        F("robot2.urdf", "str", "", "URDF file of robot 2 when robot2.arm = 'urdf'", **SC),
+        F("robot2.base_link", "str", "", "base link of robot 2's URDF (empty: the root link)", **SC),
+        F("robot2.tip_link", "str", "", "tip (flange) link of robot 2's URDF", **SC),
+        F("robot2.base_xyz_m", "vec3", (2.43, -0.28, 0.0), "position of robot 2's base in W (scenario cells; the thesis layout's by default)", "m", -5.0, 5.0, **SC),
+        F("robot2.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 2's base in W, roll-pitch-yaw (scenario cells)", "deg", -180.0, 180.0, **SC),
         # ---------------------------------------------------------------- work-piece and path (experiment.cell = "scenario")
-        F("workpiece.shape", "str", "plate", "plate (the thesis's panel), cylinder (axis along z of the work-piece frame P) or sphere", choices=("plate", "cylinder", "sphere")),
-        F("workpiece.radius_m", "float", 0.12, "radius of the cylinder or sphere", "m", 0.02, 2.0),
-        F("workpiece.length_m", "float", 0.4, "length of the cylinder along its axis", "m", 0.02, 2.0),
-        F("workpiece.xyz_m", "vec3", (1.3, 0.6, 1.0), "position in W of the work-piece's front point (surface coordinates u = v = 0, where its outward normal is -y_P)", "m", -5.0, 5.0),
-        F("workpiece.rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of the work-piece frame P in W, roll-pitch-yaw (0: the front faces -y_W, robot 1 presses along +y_W)", "deg", -180.0, 180.0),
+        F("workpiece.shape", "str", "plate", "plate (the thesis's panel), cylinder (axis along z of the work-piece frame P) or sphere", choices=("plate", "cylinder", "sphere"), **SC),
+        F("workpiece.radius_m", "float", 0.12, "radius of the cylinder or sphere", "m", 0.02, 2.0, **SC),
+        F("workpiece.length_m", "float", 0.4, "length of the cylinder along its axis", "m", 0.02, 2.0, **SC),
+        F("workpiece.xyz_m", "vec3", (1.3, 0.6, 1.0), "position in W of the work-piece's front point (surface coordinates u = v = 0, where its outward normal is -y_P)", "m", -5.0, 5.0, **SC),
+        F("workpiece.rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of the work-piece frame P in W, roll-pitch-yaw (0: the front faces -y_W, robot 1 presses along +y_W)", "deg", -180.0, 180.0, **SC),
         F("path.kind", "str", "circle", "path of phase 3 on the work-piece's surface: circle (the [circle] keys, as the thesis), line, polyline (stops at each vertex) "
-          "or spline through path.points_uv_m", choices=("circle", "line", "polyline", "spline")),
+          "or spline through path.points_uv_m", choices=("circle", "line", "polyline", "spline"), **SC),
         F("path.points_uv_m", "pairs", ((0.0, 0.0), (0.0, 0.1)), "line / polyline / spline: the via points in the surface coordinates (u, v) "
-          "[arc lengths on the surface; on a cylinder u runs around it, v along its axis]; the first is where the tool makes contact", "m", -2.0, 2.0),
-        F("path.peak_speed_mps", "float", 0.02, "line / polyline / spline: peak speed along the path (each stroke rest to rest on a quintic)", "m/s", 0.002, 0.1),
+          "[arc lengths on the surface; on a cylinder u runs around it, v along its axis]; the first is where the tool makes contact", "m", -2.0, 2.0, **SC),
+        F("path.peak_speed_mps", "float", 0.02, "line / polyline / spline: peak speed along the path (each stroke rest to rest on a quintic)", "m/s", 0.002, 0.1, **SC),
         # ---------------------------------------------------------------- phase 3 force profile (any cell)
         F("force.profile", "str", "constant", "the force reference of phase 3 along the force axis: constant (task.force_n, the thesis); "
           "ramp (from task.force_n to force.end_n over the whole path, a quintic); sequence (from task.force_n, then each "

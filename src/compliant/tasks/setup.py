@@ -32,7 +32,7 @@ from ..sim.cell import Cell
 from ..sim.config import CellConfig
 from ..sim.geometry import CellGeometry
 from ..sim.sensors import FTSensorConfig
-from . import scenario_cell
+from . import identify, scenario_cell
 from .phases import APPROACH_AXIS, TaskPhases, force_profile
 
 _AX = 1  # the approach axis (APPROACH_AXIS, +y of W) in the gain vectors of the compliance frame (C has W's axes)
@@ -252,6 +252,43 @@ def build_cell(cfg: dict, seed: int) -> Cell:
 
 
 _HOMES: dict[str, tuple] = {}  # scenario homes by configuration: checked before a run (commands), used by its cell
+_MOTIONS: dict[str, object] = {}  # robot 2's task-2 joint reference of a scenario, likewise
+
+
+def _scenario_key(cfg: dict) -> str:
+    return repr(sorted((k, v) for k, v in cfg.items() if k != "seed"))
+
+
+def check_scenario(cfg: dict) -> None:
+    """What a scenario cell's run would meet first, before anything is written: ConfigError naming it.
+
+    The homes and every path point in reach (`scenario_homes`), the identification poses, the cell
+    itself (its pad, its joints), robot 2's task-2 motion.
+    """
+    cell = build_cell(cfg, int(cfg.get("seed", 0)))
+    r1, r2 = controller_robots(cfg)
+    if cfg["identification.enabled"]:
+        try:
+            identify.identification_targets(r1, cell.home_q1)
+        except ConfigError as e:
+            raise ConfigError(f"identification at robot 1's home: {e}; valid: a home whose tool axis is horizontal "
+                              "(a surface normal at the path's start in the horizontal plane), or "
+                              "identification.enabled = false (the nominal tool model is used)") from None
+    if r2 is not None:
+        scenario_robot2_motion(cfg, r2, cell.config.geometry, cell.home_q2)
+
+
+def scenario_robot2_motion(cfg: dict, robot2, geometry, q_home2):
+    """Robot 2's joint reference in a scenario's task 2 (`scenario_cell.robot2_motion`), or None; ConfigError if it cannot follow."""
+    key = _scenario_key(cfg)
+    if key not in _MOTIONS:
+        try:
+            motion = scenario_cell.robot2_motion(cfg, robot2, geometry, q_home2)
+        except (UnreachableError, ConfigError) as e:
+            raise ConfigError(f"robot 2 cannot turn the work-piece as robot2.amplitude_deg / pivot_distance_m / period_s ask: {e}") from None
+        _MOTIONS.clear()
+        _MOTIONS[key] = motion
+    return _MOTIONS[key]
 
 
 def scenario_homes(cfg: dict, cc: CellConfig | None = None):
@@ -259,7 +296,7 @@ def scenario_homes(cfg: dict, cc: CellConfig | None = None):
 
     A path point out of reach is a configuration error (ConfigError naming the point and the margin).
     """
-    key = repr(sorted((k, v) for k, v in cfg.items() if k != "seed"))
+    key = _scenario_key(cfg)
     if key not in _HOMES:
         cc = cell_config(cfg) if cc is None else cc
         r1, r2 = controller_robots(cfg)
