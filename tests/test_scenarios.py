@@ -256,3 +256,15 @@ def test_a_moved_base_carries_its_meshes_in_its_own_frame():
     at_origin = {i: V for i, V in enumerate(robot_from_source("ur10").visuals) if V[0] == 0}
     moved = {i: V for i, V in enumerate(robot_from_source("ur10", X_WB=X).visuals) if V[0] == 0}
     assert at_origin and all(np.allclose(at_origin[i][1], moved[i][1]) for i in at_origin)
+
+
+def test_sensor_mount_and_robot2_rigid_tool_reach_the_models():
+    cfg = load_config("ur5-ur10-plate-swing", overrides=["robot1.sensor_mount_deg=30", "robot2.tool_length_m=0.25",
+                                                         "robot2.tool_mass_kg=3"])
+    r1, r2 = setup.controller_robots(cfg)
+    q = np.zeros(r1.n)
+    R_FS = (np.linalg.inv(r1.fkine(q, "flange")) @ r1.fkine(q, "sensor"))[:3, :3]
+    assert np.degrees(np.arctan2(R_FS[1, 0], R_FS[0, 0])) == pytest.approx(30.0)
+    assert r2.tool.length(0.0) == 0.25 and r2.tool.mass == 3.0 and not r2.tool.spring
+    default = setup.controller_robots(load_config("ur5-ur10-plate-swing"))[1].tool
+    assert default.name == "gripper" and default.length(0.0) == 0.195  # the thesis's gripper, unchanged

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import ConfigError
+
 # Table 2.2 magnitudes of the identified polynomial, p1 multiplies f^6.
 SPRING_POLY = (2.015e-13, 7.036e-11, 9.407e-09, 5.66e-07, 1.201e-05, 0.000136)
 SPRING_FREE_LENGTH = 0.216  # m, no axial load (eq. 2.27)
@@ -141,6 +143,20 @@ def spring_ball_tool() -> Tool:
         sensor_height=ATI_DELTA_HEIGHT,
         sensor_mass=m_s / 2,  # [est] half the transducer lies on the flange side of the gauges
     )
+
+
+def rigid_tool(length: float, mass: float, name: str = "rigid") -> Tool:
+    """A rigid tool of `length` [m] flange to tip and `mass` [kg], shaped like the thesis's gripper [est]:
+
+    centre of mass at 41 % of the length (the gripper's 0.08 m of 0.195 m), a solid cylinder of
+    radius 0.05 m over 82 % of it, the ATI transducer at the flange (robot 2's F/T sensor).
+    """
+    L, m = float(length), float(mass)
+    if not (np.isfinite(L) and L > 0 and np.isfinite(m) and m > 0):
+        raise ConfigError(f"rigid tool: length {length!r} m and mass {mass!r} kg must both be finite and > 0")
+    return Tool(name=name, length0=L, mass=m, com_F=np.array([0.0, 0.0, 0.41 * L]),
+                inertia_com=_cylinder_inertia(m, 0.05, 0.82 * L), spring=False,
+                sensor_height=ATI_DELTA_HEIGHT, sensor_mass=min(ATI_DELTA_MASS / 2, m))
 
 
 def gripper_tool() -> Tool:

@@ -115,7 +115,8 @@ def check_consistency(cfg: dict) -> None:
 
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
 SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.")
-SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg")
+SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg",
+                        "robot2.tool_length_m", "robot2.tool_mass_kg")
 
 
 def check_cell_keys(cfg: dict) -> None:

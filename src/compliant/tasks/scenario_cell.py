@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import ConfigError, UnreachableError
 from ..model import perturbed, reach_check, robot_from_source
-from ..model.tools import gripper_tool, spring_ball_tool
+from ..model.tools import gripper_tool, rigid_tool, spring_ball_tool
 from ..sim.config import CellConfig
 from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
 from ..sim.workpiece import WorkpieceModel
@@ -74,12 +74,18 @@ def arm(cfg: dict, which: int):
     name = cfg[k + "arm"]
     if name == "none":
         return None
-    tool = spring_ball_tool() if which == 1 else gripper_tool()
+    if which == 1:
+        tool = spring_ball_tool()
+    elif (cfg["robot2.tool_length_m"], cfg["robot2.tool_mass_kg"]) == (0.195, 2.0):
+        tool = gripper_tool()  # the thesis's gripper (eq. 2.26)
+    else:
+        tool = rigid_tool(cfg["robot2.tool_length_m"], cfg["robot2.tool_mass_kg"], "rigid tool")
     urdf = cfg[k + "urdf"] or None
     if name == "urdf" and urdf is None:
         raise ConfigError(f"{k}arm = 'urdf' needs {k}urdf (the URDF file) and {k}tip_link")
     kw = dict(urdf=urdf, base_link=cfg[k + "base_link"] or None, tip_link=cfg[k + "tip_link"] or None,
-              X_WB=pose(cfg[k + "base_xyz_m"], cfg[k + "base_rpy_deg"]), tool=tool)
+              X_WB=pose(cfg[k + "base_xyz_m"], cfg[k + "base_rpy_deg"]), tool=tool,
+              sensor_mount_deg=cfg["robot1.sensor_mount_deg"] if which == 1 else 0.0)
     if urdf is not None:  # package:// URIs: the folders above the URDF (ROS layout: <dir>/<package>/urdf/arm.urdf)
         kw["package_dirs"] = [str(d) for d in Path(urdf).resolve().parents][:4]
     try:
