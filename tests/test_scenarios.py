@@ -268,3 +268,24 @@ def test_sensor_mount_and_robot2_rigid_tool_reach_the_models():
     assert r2.tool.length(0.0) == 0.25 and r2.tool.mass == 3.0 and not r2.tool.spring
     default = setup.controller_robots(load_config("ur5-ur10-plate-swing"))[1].tool
     assert default.name == "gripper" and default.length(0.0) == 0.195  # the thesis's gripper, unchanged
+
+
+@pytest.mark.parametrize("name, sets", [
+    ("task1-parallel", ["circle.radius_m=0.02"]),  # the thesis cell: back along -y of W
+    ("ur5-cylinder-line", ["path.points_uv_m=[[-0.02,0],[0.02,0]]"]),  # a scenario: back along the surface normal there
+])
+def test_the_retreat_backs_off_the_surface_and_ends_the_run(tmp_path, name, sets):
+    from compliant.analysis.log import PHASE_CIRCLE, PHASE_RETREAT, read_log  # noqa: PLC0415 (test-local)
+    from compliant.tasks.runner import run_experiment  # noqa: PLC0415 (test-local)
+
+    cfg = load_config(name, overrides=[*sets, "identification.enabled=false", "task.retreat_m=0.03"], seed=0)
+    res = run_experiment(cfg, tmp_path / "run", progress=False)
+    assert res.metrics["completed"] and not res.metrics["safety_events"]
+    log = read_log(tmp_path / "run" / "log")
+    ph, p, f = log["phase"], log["p"], log["f_true"][:, :3]
+    last_circle = np.flatnonzero(ph == PHASE_CIRCLE)[-1]
+    axis = log["f_ref"][last_circle, :3] / np.linalg.norm(log["f_ref"][last_circle, :3])  # the force axis at the end
+    back = float((p[last_circle] - p[-1]) @ axis)
+    # measured here: 32.3 mm (thesis cell) and 27.2 mm (UR5): the motion law has not settled when the retreat ends
+    assert np.any(ph == PHASE_RETREAT) and back == pytest.approx(0.03, abs=0.004)
+    assert np.linalg.norm(f[-1]) < 0.5  # off the surface

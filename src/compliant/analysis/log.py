@@ -73,7 +73,7 @@ from ..errors import ConfigError, ShapeError
 __all__ = [
     "Column", "EXPERIMENT_COLUMNS", "experiment_columns", "LogWriter", "read_log", "read_schema",
     "flat_names", "flat_units", "PHASE_BIAS", "PHASE_APPROACH", "PHASE_SWITCH", "PHASE_CIRCLE",
-    "PHASE_DONE", "PHASE_NAMES", "LOG_DIRNAME",
+    "PHASE_DONE", "PHASE_RETREAT", "PHASE_NAMES", "LOG_DIRNAME",
 ]
 
 LOG_DIRNAME = "log"             # a run directory keeps its log in <run_dir>/log/
@@ -89,9 +89,10 @@ PHASE_APPROACH = 1    # free motion toward the plate
 PHASE_SWITCH = 2      # contact detected: controller switch and force ramp, the tip holds
 PHASE_CIRCLE = 3      # the circle at constant force, from its first cycle (metrics window origin)
 PHASE_DONE = 4        # finished or safe stop
+PHASE_RETREAT = 5     # back off the work-piece after the path (task.retreat_m > 0)
 PHASE_NAMES = {PHASE_BIAS: "bias/identification", PHASE_APPROACH: "approach",
                PHASE_SWITCH: "contact switch/force ramp", PHASE_CIRCLE: "circle",
-               PHASE_DONE: "done/safe"}
+               PHASE_DONE: "done/safe", PHASE_RETREAT: "retreat"}
 
 JOINTS = tuple(str(i) for i in range(1, 7))
 XYZ = ("x", "y", "z")

@@ -39,6 +39,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from ..trajectory.base import quintic_blend
 from ..trajectory.circle import CircleArc
 from ..trajectory.force import ConstantForce, SmoothForce
 from ..trajectory.sequence import Sequence
@@ -54,6 +55,7 @@ class Phase(IntEnum):
     SWITCH = 2
     CIRCLE = 3
     DONE = 4
+    RETREAT = 5  # after the path, when task.retreat_m > 0 (logged as 5; DONE follows it)
 
 
 @dataclass
@@ -118,6 +120,8 @@ class TaskPhases:
     path: object | None = None  # a scenario's SurfaceTrajectory (depth = preload_m); None: the thesis circle
     force_profile: object | None = None  # phase-3 force along the force axis (a 6-vector trajectory, y); None: force_n
     R_WC0: np.ndarray | None = None  # compliance frame at the path's start (with `path`)
+    retreat_m: float = 0.0  # after the path, back along the force axis this far (0: none, the thesis)
+    t_retreat: float | None = None
     phase: Phase = Phase.BIAS
     t_phase: float = 0.0
     t_switch: float | None = None
@@ -131,6 +135,7 @@ class TaskPhases:
     _zero3: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _placed: object | None = None  # `path` placed on the contact point
     _path_now: np.ndarray | None = None  # R_WC of the last reference (with `path`)
+    _retreat: tuple | None = None  # (p_end, R_end, R_WC_end, axis, duration) of the retreat
 
     @classmethod
     def from_config(cls, cfg: dict) -> TaskPhases:
@@ -146,6 +151,7 @@ class TaskPhases:
             force_reference=cfg["task.force_reference"],
             preload_m=preload,
             force_profile=force_profile(cfg),
+            retreat_m=cfg["task.retreat_m"],
         )
 
     @property
@@ -201,8 +207,12 @@ class TaskPhases:
         if phase == _CIRCLE:
             duration = self.circle.duration if self.path is None else self._placed.duration
             if t - self.t_circle >= duration:
-                self.phase = phase = Phase.DONE
+                self.phase = phase = Phase.DONE if self.retreat_m <= 0.0 else Phase.RETREAT
                 self.t_phase = self.t_circle + duration
+                if phase == Phase.RETREAT:
+                    self._begin_retreat(self.t_phase, duration)
+        if self._retreat is not None:  # RETREAT, then DONE
+            return self._retreat_reference(t)
 
         if self.path is not None:
             return self._path_reference(t, phase)
@@ -231,6 +241,36 @@ class TaskPhases:
         f_d = f_task.copy() if self.force_reference else np.zeros(6)
         return TaskReference(p, v, a, self._R, f_d, f_task, phase, center)
 
+
+    @property
+    def retreat_duration_s(self) -> float:
+        return 1.875 * self.retreat_m / self.approach_speed_mps if self.retreat_m > 0.0 else 0.0
+
+    def _begin_retreat(self, t: float, duration: float) -> None:
+        """From the path's last reference point, back along the force axis there (y_C; the thesis: -y of W)."""
+        self.t_retreat = t
+        if self.path is None:
+            p_end = self.circle.sample(duration)[0]
+            p_end[1] = self.p_contact[1] + self.preload_m
+            R_end, R_WC_end, axis = self._R, None, APPROACH_AXIS
+        else:
+            smp = self._placed.sample_frame(duration)
+            p_end, R_WC_end, axis = smp.p, smp.R, smp.R[:, 1]
+            R_end = R_WC_end @ self.R_WC0.T @ self._R
+        self._retreat = (np.array(p_end, float), R_end, R_WC_end, np.array(axis, float), self.retreat_duration_s)
+
+    def _retreat_reference(self, t: float) -> TaskReference:
+        """Rest to rest (quintic) back by retreat_m, force reference 0; DONE when it is over."""
+        p_end, R_end, R_WC_end, axis, T = self._retreat
+        x = (t - self.t_retreat) / T
+        if x >= 1.0 and self.phase == Phase.RETREAT:
+            self.phase, self.t_phase = Phase.DONE, self.t_retreat + T
+        x = min(max(x, 0.0), 1.0)
+        h, dh, ddh = quintic_blend(x)
+        d = self.retreat_m
+        p, v, a = p_end - d * h * axis, -d * dh / T * axis, -d * ddh / (T * T) * axis
+        self._path_now = R_WC_end
+        return TaskReference(p, v, a, R_end, np.zeros(6), np.zeros(6), self.phase, None, R_WC_end)
 
     def _force_at(self, t: float) -> float:
         """The phase-3 force level at t (the profile's y component, from the start of the path)."""

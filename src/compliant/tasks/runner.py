@@ -65,6 +65,7 @@ _LOG_ORDER = ("t", "phase", "q", "qd_hat", "tau", "p_ref", "p", "euler_ref", "eu
 if _LOG_ORDER != tuple(c.name for c in EXPERIMENT_COLUMNS):
     raise ConfigError(f"internal: the runner's log row order {_LOG_ORDER} no longer matches EXPERIMENT_COLUMNS "
                       f"{tuple(c.name for c in EXPERIMENT_COLUMNS)}")
+_WATCHED = (Phase.CIRCLE, Phase.DONE)  # phases whose contact loss trips (not the retreat, which leaves it)
 _NAN1 = np.full(1, math.nan)  # robot 2's joint columns when there is no robot 2
 NORMAL_Y = np.array([0.0, 1.0, 0.0])  # the force axis of the compliance frame (C has W's axes)
 
@@ -400,8 +401,13 @@ class Experiment:
                     ctrl.reset()
                 ctrl.seed(self.m1, r)
                 self.ctl1.switch.switch(ctrl)
-                progress.expect(t, t + ph.force_ramp_s + ph.circle_duration_s)  # from contact on, known
-            watch = tr.phase >= Phase.CIRCLE and cfg["safety.contact_loss_trip"] and not self.safety.tripped
+                progress.expect(t, t + ph.force_ramp_s + ph.circle_duration_s + ph.retreat_duration_s)  # from contact on, known
+            elif tr.phase == Phase.RETREAT and before == Phase.CIRCLE:  # the path is done: back off under motion control
+                r.S[:] = 1.0
+                r.f_d[:] = 0.0
+                self.ctl1.approach.reset()
+                self.ctl1.switch.switch(self.ctl1.approach)
+            watch = tr.phase in _WATCHED and cfg["safety.contact_loss_trip"] and not self.safety.tripped
             normal = (NORMAL_Y if tr.R_WC is None else tr.R_WC[:, 1]) if watch else None
             tau = self.safety.step(self.m1, self.ctl1.switch, r, contact_normal=normal)
             phase = Phase.DONE if self.safety.tripped else tr.phase

@@ -96,6 +96,8 @@ SCHEMA = Schema(
         F("task.start_distance_m", "float", 0.02, "phase 1: distance from the plate at the start of the approach [est: open choice]", "m", 0.005, 0.2),
         F("task.force_ramp_s", "float", 1.0, "phase 3: the force reference rises from the contact force to force_n (quintic) while the tip holds; the circle starts after it", "s", 0.1, 10.0),
         F("task.settle_s", "float", 2.0, "metrics skip this long after the circle starts", "s", 0.0, 20.0),
+        F("task.retreat_m", "float", 0.0, "after the path: move back this far along the force axis (rest to rest, peak speed "
+          "task.approach_speed_mps) under the approach's motion law, force reference 0; 0: none (the thesis ends on the path)", "m", 0.0, 0.2),
         F("task.max_time_s", "float", 120.0, "abort (safe stop) when the task has not completed by then", "s", 10.0, 600.0),
         F("task.force_reference", "bool", True, "false: f_d = 0 in the control law (basic impedance, Z3); the force error is still measured against force_n", ),
         F("task.impedance_preload", "bool", False, "shift the position reference along the approach by force_n / K into the plate, so that pure impedance nominally presses with force_n (Z3)"),

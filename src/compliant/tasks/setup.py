@@ -329,7 +329,8 @@ def expected_duration_s(cfg: dict) -> float:
     if scenario_cell.is_scenario(cfg) and cfg["path.kind"] != "circle":
         pts = np.array(cfg["path.points_uv_m"])
         circle = 1.875 * float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / cfg["path.peak_speed_mps"]  # roughly
-    return ident + approach + cfg["task.force_ramp_s"] + circle
+    retreat = 1.875 * cfg["task.retreat_m"] / cfg["task.approach_speed_mps"]
+    return ident + approach + cfg["task.force_ramp_s"] + circle + retreat
 
 
 def tuning_report(cfg: dict) -> dict:
