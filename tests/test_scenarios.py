@@ -289,3 +289,24 @@ def test_the_retreat_backs_off_the_surface_and_ends_the_run(tmp_path, name, sets
     # measured here: 32.3 mm (thesis cell) and 27.2 mm (UR5): the motion law has not settled when the retreat ends
     assert np.any(ph == PHASE_RETREAT) and back == pytest.approx(0.03, abs=0.004)
     assert np.linalg.norm(f[-1]) < 0.5  # off the surface
+
+
+def test_robot2_turns_about_the_axis_asked_for():
+    from compliant.tasks.robot2 import PlateRotation  # noqa: PLC0415 (test-local)
+
+    X0 = np.eye(4)
+    X0[:3, 3] = (0.3, 0.1, 0.2)
+    pivot = np.array([0.0, 0.0, -0.4])
+    thesis = PlateRotation(X0, pivot, 0.05, 12.0, 2.0)
+    about_x = PlateRotation(X0, pivot, 0.05, 12.0, 2.0, axis=(2.0, 0.0, 0.0))
+    about_z = PlateRotation(X0, pivot, 0.05, 12.0, 2.0, axis=(0.0, 0.0, 1.0))
+    for t in (0.7, 3.0, 8.2):
+        for a, b in zip(thesis.sample(t), about_x.sample(t)):
+            assert np.allclose(a, b, atol=1e-15)
+        X, V, A = about_z.sample(t)
+        assert np.allclose(V[3:5], 0.0) and X[2, 3] == pytest.approx(0.2)  # a turn about z keeps the height
+        h = 1e-6  # the twist is the derivative of the pose
+        Xp, Xm = about_z.sample(t + h)[0], about_z.sample(t - h)[0]
+        assert np.allclose((Xp[:3, 3] - Xm[:3, 3]) / (2 * h), V[:3], atol=1e-6)
+    with pytest.raises(ConfigError, match="robot2.swing_axis"):
+        load_config("ur5-ur10-plate-swing", overrides=["robot2.swing_axis=[0,0,0]"])

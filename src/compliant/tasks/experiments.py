@@ -116,7 +116,7 @@ def check_consistency(cfg: dict) -> None:
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
 SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.")
 SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg",
-                        "robot2.tool_length_m", "robot2.tool_mass_kg")
+                        "robot2.tool_length_m", "robot2.tool_mass_kg", "robot2.swing_axis")
 
 
 def check_cell_keys(cfg: dict) -> None:
@@ -133,6 +133,8 @@ def check_cell_keys(cfg: dict) -> None:
                 if cfg[k + name]:
                     raise ConfigError(f"{k}{name} = {cfg[k + name]!r} is read only with {k}arm = 'urdf' (it is "
                                       f"{cfg[k + 'arm']!r}); valid: {k}arm = 'urdf', or leave {k}{name} empty")
+    if not sum(c * c for c in cfg["robot2.swing_axis"]) > 1e-6:
+        raise ConfigError(f"robot2.swing_axis = {list(cfg['robot2.swing_axis'])} is invalid; valid: a direction (not zero)")
     if cfg["experiment.task"] == "task2" and cfg["robot2.arm"] == "none":
         raise ConfigError("experiment.task = 'task2' moves the work-piece with robot 2, but robot2.arm = 'none'; valid: "
                           "task1 (the work-piece fixed), or a robot 2 arm")

@@ -35,7 +35,9 @@ class PlateRotation:
     sample(t) -> (X (4, 4), twist (6,), accel (6,)) in W, linear first.
     """
 
-    def __init__(self, X0, pivot, amplitude_rad: float, period_s: float, periods: float):
+    def __init__(self, X0, pivot, amplitude_rad: float, period_s: float, periods: float, axis=None):
+        """axis (3,): the turn's axis direction in W (a scenario's robot2.swing_axis); None: x of W (the thesis)."""
+        self.axis = None if axis is None else np.asarray(axis, float) / np.linalg.norm(axis)
         self.X0 = np.array(X0, dtype=float)
         self.pivot = np.array(pivot, dtype=float)
         self.A = float(amplitude_rad)
@@ -49,6 +51,8 @@ class PlateRotation:
 
     def sample(self, t: float):
         th, thd, thdd = self.angle(t)
+        if self.axis is not None:
+            return self._sample_about(self.axis, th, thd, thdd)
         R = rot_x(th)
         X = np.eye(4)
         X[:3, :3] = R @ self.X0[:3, :3]
@@ -62,9 +66,23 @@ class PlateRotation:
         return X, np.concatenate([v, w]), np.concatenate([a, alpha])
 
 
-def joint_reference(robot2, X0_tip, pivot, amplitude_rad: float, period_s: float, periods: float, q_home):
-    """Joint-space spline for robot 2 following `PlateRotation`, or None when it does not move."""
+    def _sample_about(self, e, th, thd, thdd):
+        """The same turn about the unit axis e through the pivot (Rodrigues)."""
+        K = np.array([[0.0, -e[2], e[1]], [e[2], 0.0, -e[0]], [-e[1], e[0], 0.0]])
+        R = np.eye(3) + math.sin(th) * K + (1.0 - math.cos(th)) * (K @ K)
+        X = np.eye(4)
+        X[:3, :3] = R @ self.X0[:3, :3]
+        r = R @ (self.X0[:3, 3] - self.pivot)
+        X[:3, 3] = self.pivot + r
+        w, alpha = thd * e, thdd * e
+        v = np.cross(w, r)
+        a = np.cross(alpha, r) + np.cross(w, v)
+        return X, np.concatenate([v, w]), np.concatenate([a, alpha])
+
+
+def joint_reference(robot2, X0_tip, pivot, amplitude_rad: float, period_s: float, periods: float, q_home, axis=None):
+    """Joint-space spline for robot 2 following `PlateRotation` (about `axis`, default x of W), or None when it does not move."""
     if amplitude_rad == 0.0 or periods == 0.0:
         return None
-    motion = PlateRotation(X0_tip, pivot, amplitude_rad, period_s, periods)
+    motion = PlateRotation(X0_tip, pivot, amplitude_rad, period_s, periods, axis)
     return to_joint_space(motion, robot2, q_home, IK_DT_S)

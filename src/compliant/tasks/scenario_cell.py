@@ -19,9 +19,10 @@ Homes (computed here, checked before the run):
 - robot 2 (when `robot2.arm` is not none, it holds the work-piece through the
   soft pad, gripping its back as in the thesis cell, `CellGeometry.X_pad_G`);
   none: the work-piece is fixed in the world.
-Robot 2's motion (`experiment.task = "task2"`) is the thesis's turn about an
-axis parallel to x_W through a pivot `robot2.pivot_distance_m` below the
-front point (in P), followed by IK at the reference's knots.
+Robot 2's motion (`experiment.task = "task2"`) is the thesis's sinusoidal turn
+about an axis through a pivot `robot2.pivot_distance_m` below the front point
+(along -z_P), parallel to `robot2.swing_axis` (x of W by default, the thesis's),
+followed by IK at the reference's knots.
 """
 
 from __future__ import annotations
@@ -204,7 +205,7 @@ def robot2_motion(cfg: dict, robot2, geometry: CellGeometry, q_home2):
     if cfg["experiment.task"] != "task2":
         return None
     return joint_reference(robot2, X_WG2(cfg, geometry, X_WP(cfg)), pivot(cfg), math.radians(cfg["robot2.amplitude_deg"]),
-                           cfg["robot2.period_s"], cfg["robot2.periods"], q_home2)
+                           cfg["robot2.period_s"], cfg["robot2.periods"], q_home2, axis=cfg["robot2.swing_axis"])
 
 
 def cell_config(cfg: dict, base: CellConfig) -> CellConfig:

@@ -52,6 +52,8 @@ SCHEMA = Schema(
         F("robot1.sensor_mount_deg", "float", 0.0, "rotation of robot 1's F/T sensor about the flange z axis (scenario cells; the thesis mounts it at 0)", "deg", -180.0, 180.0, **SC),
         F("robot2.tool_length_m", "float", 0.195, "robot 2's rigid tool (its gripper), flange to grip point (scenario cells; 0.195 m: the thesis's gripper, eq. 2.26)", "m", 0.02, 1.0, **SC),
         F("robot2.tool_mass_kg", "float", 2.0, "mass of robot 2's rigid tool with its F/T transducer, centre of mass at 41 % of its length [est] (scenario cells)", "kg", 0.1, 20.0, **SC),
+        F("robot2.swing_axis", "vec3", (1.0, 0.0, 0.0), "task 2 in a scenario cell: direction in W of the axis robot 2 turns the work-piece about "
+          "(through the pivot; the thesis: x of W)", "", -1.0, 1.0, **SC),
         F("robot2.arm", "str", "rx160l", "robot 2 (holds the work-piece through the soft pad; rigid gripper): a built-in, an example-robot-data arm, urdf, "
           "or none (the work-piece is fixed in the world)", choices=ARMS + ("none",), **SC),
         F("robot2.urdf", "str", "", "URDF file of robot 2 when robot2.arm = 'urdf'", **SC),
