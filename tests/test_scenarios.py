@@ -310,3 +310,44 @@ def test_robot2_turns_about_the_axis_asked_for():
         assert np.allclose((Xp[:3, 3] - Xm[:3, 3]) / (2 * h), V[:3], atol=1e-6)
     with pytest.raises(ConfigError, match="robot2.swing_axis"):
         load_config("ur5-ur10-plate-swing", overrides=["robot2.swing_axis=[0,0,0]"])
+
+
+def _duo(*sets):
+    cfg = load_config("ur5-ur10-plate-swing", overrides=list(sets))
+    cc = setup.cell_config(cfg)
+    q1, q2 = setup.scenario_homes(cfg)
+    return cfg, cc, setup.controller_robots(cfg)[1], q2
+
+
+def test_robot2_follows_a_joint_path_through_its_rows():
+    _, _, r2, q2 = _duo()
+    rows = [[4.0, *np.degrees(q2 + 0.05)], [9.0, *np.degrees(q2 - 0.03)]]
+    cfg, cc, r2, q2 = _duo("robot2.motion=joints", f"robot2.joint_path_deg={json.dumps(rows)}")
+    traj = scenario_cell.robot2_motion(cfg, r2, cc.geometry, q2)
+    assert np.allclose(traj.sample(0.0)[0], q2) and np.allclose(traj.sample(4.0)[0], q2 + 0.05)
+    assert np.allclose(traj.sample(9.0)[0], q2 - 0.03) and np.allclose(traj.sample(9.0)[1], 0.0)
+    fast = [[0.05, *np.degrees(q2 + 0.5)]]
+    cfg, cc, r2, q2 = _duo("robot2.motion=joints", f"robot2.joint_path_deg={json.dumps(fast)}")
+    with pytest.raises(ConfigError, match=r"robot2.joint_path_deg: joint \d would move at up to"):
+        scenario_cell.robot2_motion(cfg, r2, cc.geometry, q2)
+
+
+def test_robot2_moves_the_workpiece_through_a_pose_path():
+    rows = [[6.0, 0.0, 0.0, 0.01, 0.0, 0.0, 2.0], [12.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    cfg, cc, r2, q2 = _duo("robot2.motion=poses", f"robot2.pose_path={json.dumps(rows)}")
+    traj = scenario_cell.robot2_motion(cfg, r2, cc.geometry, q2)
+    X0 = r2.fkine(q2, "tip")
+    X6 = r2.fkine(traj.sample(6.0)[0], "tip")
+    X_WP = scenario_cell.X_WP(cfg)
+    front = X_WP[:3, 3] + X_WP[:3, :3] @ scenario_cell.workpiece(cfg).front_point_P()
+    R = scenario_cell.exp3(np.radians([0.0, 0.0, 2.0]))  # the grip turns with the piece about its front point, lifted 1 cm
+    assert np.allclose(X6[:3, :3], R @ X0[:3, :3], atol=1e-6)
+    assert np.allclose(X6[:3, 3], front + [0.0, 0.0, 0.01] + R @ (X0[:3, 3] - front), atol=1e-5)
+    assert np.allclose(traj.sample(12.0)[0], q2, atol=1e-6)
+
+
+def test_robot2_motions_other_than_the_swing_need_task2_and_increasing_times():
+    with pytest.raises(ConfigError, match="moves the work-piece in task 2 only"):
+        load_config("ur5-cylinder-line", overrides=["robot2.motion=poses"])
+    with pytest.raises(ConfigError, match=r"robot2.pose_path\[1\] = .*t = 3 s is invalid; valid: after robot2.pose_path\[0\] at 5 s"):
+        load_config("ur5-ur10-plate-swing", overrides=["robot2.motion=poses", "robot2.pose_path=[[5,0,0,0,0,0,0],[3,0,0,0,0,0,0]]"])

@@ -23,7 +23,8 @@ except ModuleNotFoundError:  # Python 3.10
 
 from .errors import ConfigError
 
-TYPES = ("float", "int", "bool", "str", "vec3", "vec6", "pairs")
+TYPES = ("float", "int", "bool", "str", "vec3", "vec6", "pairs", "rows7")
+ROW_WIDTH = {"pairs": 2, "rows7": 7}  # numbers per row of a list-of-rows field
 PAIRS_MAX = 100  # pairs of a "pairs" field (a path's via points, a force sequence)
 
 
@@ -50,7 +51,8 @@ class Field:
         lo = "-inf" if self.lo is None else num(self.lo)
         hi = "inf" if self.hi is None else num(self.hi)
         what = {"vec3": "3 numbers, each", "vec6": "6 numbers, each",
-                "pairs": f"a list of 1 to {PAIRS_MAX} pairs of numbers [a, b], each number"}.get(self.type, "a number")
+                "pairs": f"a list of 1 to {PAIRS_MAX} pairs of numbers [a, b], each number",
+                "rows7": f"a list of 1 to {PAIRS_MAX} rows of 7 numbers [t, a, b, c, d, e, f], each number"}.get(self.type, "a number")
         if self.type == "str":
             return "a string"
         kind = "an integer" if self.type == "int" else what
@@ -73,14 +75,15 @@ class Field:
             if self.choices is not None and value not in self.choices:
                 raise bad
             return value
-        if t == "pairs":
+        if t in ROW_WIDTH:
+            w = ROW_WIDTH[t]
             if isinstance(value, str):
                 try:
                     value = json.loads(value)
                 except ValueError:
                     raise bad from None
             try:
-                pts = tuple((float(p[0]), float(p[1])) for p in value if len(p) == 2 and not isinstance(p, str))
+                pts = tuple(tuple(float(x) for x in p) for p in value if len(p) == w and not isinstance(p, str))
             except (TypeError, ValueError, KeyError):
                 raise bad from None
             if (isinstance(value, str) or len(pts) != len(value) or not 1 <= len(pts) <= PAIRS_MAX

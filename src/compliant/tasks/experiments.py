@@ -116,7 +116,8 @@ def check_consistency(cfg: dict) -> None:
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
 SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.")
 SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg",
-                        "robot2.tool_length_m", "robot2.tool_mass_kg", "robot2.swing_axis")
+                        "robot2.tool_length_m", "robot2.tool_mass_kg", "robot2.swing_axis", "robot2.motion",
+                        "robot2.joint_path_deg", "robot2.pose_path")
 
 
 def check_cell_keys(cfg: dict) -> None:
@@ -135,6 +136,17 @@ def check_cell_keys(cfg: dict) -> None:
                                       f"{cfg[k + 'arm']!r}); valid: {k}arm = 'urdf', or leave {k}{name} empty")
     if not sum(c * c for c in cfg["robot2.swing_axis"]) > 1e-6:
         raise ConfigError(f"robot2.swing_axis = {list(cfg['robot2.swing_axis'])} is invalid; valid: a direction (not zero)")
+    motion = cfg["robot2.motion"]
+    if motion != "swing":
+        key = "robot2.joint_path_deg" if motion == "joints" else "robot2.pose_path"
+        t_prev = 0.0
+        for i, row in enumerate(cfg[key]):
+            if not row[0] > t_prev:
+                raise ConfigError(f"{key}[{i}] = {list(row)}: t = {row[0]:g} s is invalid; valid: after "
+                                  f"{'the path starts (0 s)' if i == 0 else f'{key}[{i - 1}] at {t_prev:g} s'} (increasing times)")
+            t_prev = row[0]
+        if cfg["experiment.task"] != "task2":
+            raise ConfigError(f"robot2.motion = {motion!r} moves the work-piece in task 2 only; valid: experiment.task = 'task2' with it")
     if cfg["experiment.task"] == "task2" and cfg["robot2.arm"] == "none":
         raise ConfigError("experiment.task = 'task2' moves the work-piece with robot 2, but robot2.arm = 'none'; valid: "
                           "task1 (the work-piece fixed), or a robot 2 arm")

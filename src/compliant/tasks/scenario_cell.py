@@ -40,10 +40,13 @@ from ..model.tools import gripper_tool, rigid_tool, spring_ball_tool
 from ..sim.config import CellConfig
 from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
 from ..sim.workpiece import WorkpieceModel
+from ..spatial import exp3
 from ..trajectory.surface import Cylinder, Plane, Sphere
 from ..trajectory.surface_path import SurfaceCircle, SurfaceLine, SurfacePolyline, SurfaceSpline, SurfaceTrajectory
+from ..trajectory.task_to_joint import to_joint_space
+from ..trajectory.via import SplineTrajectory
 from .phases import preload_m
-from .robot2 import joint_reference
+from .robot2 import IK_DT_S, joint_reference
 
 # IK seeds [deg]: a "ready" pose of each arm family with the tool horizontal [our choice]
 SEEDS_DEG = {
@@ -201,11 +204,62 @@ def pivot(cfg: dict) -> np.ndarray:
 
 
 def robot2_motion(cfg: dict, robot2, geometry: CellGeometry, q_home2):
-    """Robot 2's joint reference for task 2 (the swing), or None."""
+    """Robot 2's joint reference for task 2 (`robot2.motion`: the swing, a joint path, a path of work-piece poses), or None."""
     if cfg["experiment.task"] != "task2":
         return None
+    if cfg["robot2.motion"] == "joints":
+        return joint_path(cfg, robot2, q_home2)
+    if cfg["robot2.motion"] == "poses":
+        return to_joint_space(WorkpiecePoses(cfg, geometry), robot2, q_home2, IK_DT_S)
     return joint_reference(robot2, X_WG2(cfg, geometry, X_WP(cfg)), pivot(cfg), math.radians(cfg["robot2.amplitude_deg"]),
-                           cfg["robot2.period_s"], cfg["robot2.periods"], q_home2, axis=cfg["robot2.swing_axis"])
+                           cfg["robot2.period_s"], cfg["robot2.periods"], q_home2,
+                           axis=None if tuple(cfg["robot2.swing_axis"]) == (1.0, 0.0, 0.0) else cfg["robot2.swing_axis"])
+
+
+def joint_path(cfg: dict, robot2, q_home2) -> SplineTrajectory:
+    """`robot2.joint_path_deg`: a clamped cubic spline from the home through the rows, checked against ranges and speeds."""
+    rows = np.array(cfg["robot2.joint_path_deg"], float)
+    times = np.r_[0.0, rows[:, 0]]
+    Q = np.vstack([q_home2, np.radians(rows[:, 1:])])
+    lim = robot2.limits
+    for i, q in enumerate(Q[1:]):
+        if not robot2.in_range(q):
+            j = int(np.argmax(np.maximum(lim.lower - q, q - lim.upper)))
+            raise ConfigError(f"robot2.joint_path_deg[{i}]: joint {j + 1} at {np.degrees(q[j]):.2f} deg is outside its range "
+                              f"[{np.degrees(lim.lower[j]):.1f}, {np.degrees(lim.upper[j]):.1f}] deg")
+    spline = SplineTrajectory(Q, times, bc_type="clamped")
+    over = spline.peak_velocity / lim.v_max
+    if np.max(over) > 1.0:
+        j = int(np.argmax(over))
+        raise ConfigError(f"robot2.joint_path_deg: joint {j + 1} would move at up to {spline.peak_velocity[j]:.3g} rad/s, "
+                          f"above its {lim.v_max[j]:.3g} rad/s; valid: rows further apart in time")
+    return spline
+
+
+class WorkpiecePoses:
+    """`robot2.pose_path` as the pose trajectory of robot 2's tool (to_joint_space's duck type: sample -> X, twist, accel).
+
+    The offsets (d [m], r [rad] rotation vector) follow a clamped cubic spline from zero at the path's start;
+    the work-piece is X_WP(t) = (Exp(r) R_WP0, f + d + Exp(r) (p_WP0 - f)) with f its front point, and the tool
+    holds it as at home. The twist is that of the offsets (used for the rest check at the ends; exact there).
+    """
+
+    def __init__(self, cfg: dict, geometry: CellGeometry):
+        rows = np.array(cfg["robot2.pose_path"], float)
+        offsets = np.vstack([np.zeros(6), np.c_[rows[:, 1:4], np.radians(rows[:, 4:7])]])
+        self._spline = SplineTrajectory(offsets, np.r_[0.0, rows[:, 0]], bc_type="clamped")
+        self.duration = float(rows[-1, 0])
+        self._X0 = X_WP(cfg)
+        self._front = self._X0[:3, :3] @ workpiece(cfg).front_point_P() + self._X0[:3, 3]
+        self._hold = workpiece(cfg).X_P_pad(geometry.plate) @ geometry.X_pad_G()
+
+    def sample(self, t: float):
+        x, xd, xdd = self._spline.sample(min(max(t, 0.0), self.duration))
+        R = exp3(x[3:])
+        X = np.eye(4)
+        X[:3, :3] = R @ self._X0[:3, :3]
+        X[:3, 3] = self._front + x[:3] + R @ (self._X0[:3, 3] - self._front)
+        return X @ self._hold, np.asarray(xd, float), np.asarray(xdd, float)
 
 
 def cell_config(cfg: dict, base: CellConfig) -> CellConfig:

@@ -54,6 +54,16 @@ SCHEMA = Schema(
         F("robot2.tool_mass_kg", "float", 2.0, "mass of robot 2's rigid tool with its F/T transducer, centre of mass at 41 % of its length [est] (scenario cells)", "kg", 0.1, 20.0, **SC),
         F("robot2.swing_axis", "vec3", (1.0, 0.0, 0.0), "task 2 in a scenario cell: direction in W of the axis robot 2 turns the work-piece about "
           "(through the pivot; the thesis: x of W)", "", -1.0, 1.0, **SC),
+        F("robot2.motion", "str", "swing", "task 2 in a scenario cell: how robot 2 moves the work-piece from the start of the path: swing "
+          "(the thesis's sinusoidal turn, robot2.amplitude_deg ...), joints (robot2.joint_path_deg) or poses (robot2.pose_path)",
+          choices=("swing", "joints", "poses"), **SC),
+        F("robot2.joint_path_deg", "rows7", ((10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),), "robot2.motion = joints: rows [t, q1 ... q6]: "
+          "robot 2's joint angles [deg] at t [s] after the path starts (increasing), a cubic spline from its home at rest, "
+          "at rest at the last row", "", -1000.0, 1000.0, **SC),
+        F("robot2.pose_path", "rows7", ((10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),), "robot2.motion = poses: rows [t, dx, dy, dz, rx, ry, rz]: "
+          "the work-piece moved by (dx, dy, dz) [m] in W and turned by the rotation vector (rx, ry, rz) [deg] about its front "
+          "point, at t [s] after the path starts (increasing), a cubic spline from its home at rest; robot 2 follows by IK",
+          "", -1000.0, 1000.0, **SC),
         F("robot2.arm", "str", "rx160l", "robot 2 (holds the work-piece through the soft pad; rigid gripper): a built-in, an example-robot-data arm, urdf, "
           "or none (the work-piece is fixed in the world)", choices=ARMS + ("none",), **SC),
         F("robot2.urdf", "str", "", "URDF file of robot 2 when robot2.arm = 'urdf'", **SC),
