@@ -246,22 +246,13 @@ def _joint_bodies(spec, robot: Robot, config: CellConfig, base, rgba, fr, c56) -
 
 def _dh_bodies(spec, robot: Robot, config: CellConfig, base, rgba, fr, c56) -> list:
     """Bodies link1..link6 of a 6-axis DH robot (the thesis arms): body i frame = DH frame i, hinge about z."""
-    lim = robot.limits
     _visual(base, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.2, 0.1, 0], pos=[0, 0, 0.1], rgba=rgba)
     parent = base
     bodies = []
     for i, row in enumerate(robot.dh):
         b = parent.add_body(name=f"link{i + 1}")
         _set_pose(b, dh_transform(row, 0.0))
-        j = b.add_joint(name=f"j{i + 1}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1])
-        j.range = [float(lim.lower[i]), float(lim.upper[i])]
-        j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        j.armature = float(robot.armature[i])
-        if fr is not None and not (i == 5 and c56 != 0.0):
-            j.damping = _poly(fr.viscous[i])
-            j.frictionloss = float(fr.static[i])
-            j.solref_friction = [2.0 * config.timestep_s, 1.0]
-            j.solimp_friction = FRICTION_SOLIMP
+        _drive(spec, robot, config, b, i, [0, 0, 1], fr, c56)  # the joint and its motor (the same MjModel as before)
         if i < 5:
             L = robot.links[i]
             _set_inertial(b, Body(float(L.mass), np.asarray(L.com, float), np.asarray(L.inertia, float)))
@@ -270,11 +261,6 @@ def _dh_bodies(spec, robot: Robot, config: CellConfig, base, rgba, fr, c56) -> l
                 _visual(b, type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=np.r_[np.zeros(3), p_next], size=[LINK_RADIUS[i], 0, 0], rgba=rgba)
             else:
                 _visual(b, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[LINK_RADIUS[i], 0, 0], rgba=rgba)
-        a = spec.add_actuator(name=f"m{i + 1}", target=f"j{i + 1}", trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        a.set_to_motor()
-        if config.torque_limits:
-            a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            a.ctrlrange = [-float(lim.tau_max[i]), float(lim.tau_max[i])]
         bodies.append(b)
         parent = b
     return bodies
