@@ -37,6 +37,7 @@ from __future__ import annotations
 import statistics
 
 from ..errors import ConfigError
+from ..tasks.experiments import ALL, SCENARIO_KEYS_ROBOT2, SCENARIO_SECTIONS
 from .cell import erd_robots_dir
 from .end_to_end import _config, run_once
 
@@ -52,9 +53,19 @@ SHORT = {  # a short path on each (simplification: the cost per period, not the 
 
 
 def _overrides(name: str, extra=()) -> list[str]:
-    """`SHORT[name]` with `extra` on top (an extra item replaces the short one of the same key)."""
+    """`SHORT[name]` with `extra` on top (an extra item replaces the short one of the same key).
+
+    The thesis cell (the floor) refuses a scenario cell's keys, so the extra items it would not read are
+    left out of its run (`experiments.check_cell_keys`).
+    """
+    if name in ALL:
+        extra = [item for item in extra if not _scenario_only(item.split("=", 1)[0].strip())]
     keys = {item.split("=", 1)[0].strip() for item in extra}
     return [item for item in SHORT[name] if item.split("=", 1)[0].strip() not in keys] + list(extra)
+
+
+def _scenario_only(key: str) -> bool:
+    return key.startswith(SCENARIO_SECTIONS) or key in SCENARIO_KEYS_ROBOT2
 
 
 def run(quick: bool = True, rounds: int | None = None, overrides=(), progress=None) -> dict:
