@@ -40,7 +40,7 @@ from ..model.tools import gripper_tool, rigid_tool, spring_ball_tool
 from ..sim.config import CellConfig
 from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
 from ..sim.workpiece import WorkpieceModel
-from ..spatial import exp3
+from ..spatial import euler_to_rot, exp3
 from ..trajectory.surface import Cylinder, Plane, Sphere
 from ..trajectory.surface_path import SurfaceCircle, SurfaceLine, SurfacePolyline, SurfaceSpline, SurfaceTrajectory
 from ..trajectory.task_to_joint import to_joint_space
@@ -63,13 +63,9 @@ def is_scenario(cfg: dict) -> bool:
 
 
 def pose(xyz, rpy_deg) -> np.ndarray:
-    """(4, 4) from a position [m] and roll-pitch-yaw [deg] about the fixed x, y, z axes: R = Rz(y) Ry(p) Rx(r)."""
-    r, p, y = np.radians(rpy_deg)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    R = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                  [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                  [-sp, cp * sr, cp * cr]])
-    return transform(R, np.asarray(xyz, float))
+    """(4, 4) from a position [m] and roll-pitch-yaw [deg] about the fixed x, y, z axes: R = Rz(y) Ry(p) Rx(r),
+    the intrinsic ZYX set of (yaw, pitch, roll)."""
+    return transform(euler_to_rot(np.radians(rpy_deg)[::-1], "ZYX"), np.asarray(xyz, float))
 
 
 def arm(cfg: dict, which: int):
