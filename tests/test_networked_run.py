@@ -127,6 +127,24 @@ def require_real_time(net):
                     f"server {json.dumps(net['link']['server'])}")
 
 
+def require_coupler_before_dropout(trip, ft, dropout_s):
+    """Skip (with the figures) when the Modbus coupler went stale on its own, before the injected dropout.
+
+    The trip's value is how long the F/T sample number had not advanced, so the staleness began at
+    `t - value`. Before `dropout_s` only the link can have stopped it: polls that missed the 2 ms Modbus
+    timeout, each dropping the connection (seen on a 2-core host whose controller cycle took 2.5-2.9 ms
+    of its 4 ms period: stale from 0.33 s, tripped at 0.63 s). The monitor was right to trip; the
+    dropout's timing is then not what the run shows. Staleness before the dropout with a clean link
+    is a bug, and fails.
+    """
+    began = trip["t"] - trip["value"]  # cycles of the controller's clock back from the plant's: +-20 ms here
+    link_faults = ft["timeouts"] + ft["disconnects"]
+    if began < dropout_s - 0.05 and link_faults > 0:
+        pytest.skip(f"the Modbus link went stale at {began:.3f} s, before the {dropout_s:g} s dropout "
+                    f"(trip at {trip['t']:.3f} s): {ft['timeouts']} timeouts, {ft['disconnects']} disconnects "
+                    f"on this host; link {json.dumps(ft)}")
+
+
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
     plant, ft, _ = netft_cell
     cfg = load_config("task1-parallel", None, SHORT, 0)
@@ -192,6 +210,7 @@ def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
     require_real_time(m)  # a slow machine's Modbus polls time out and can go stale before the dropout
     t0 = trips(m)[0]
     assert t0["reason"] == "stale" and "F/T sample number has not advanced" in t0["message"]
+    require_coupler_before_dropout(t0, m["link"]["ft"], dropout_s=0.5)
     assert t0["t"] == pytest.approx(0.5 + 0.3, abs=0.1)  # more than stale_s after the last sample
     assert m["ground_truth"] == "none" and m["contact_lost_s"] is None
     log = read_log(tmp_path / LOG_DIRNAME)
