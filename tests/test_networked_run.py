@@ -127,22 +127,17 @@ def require_real_time(net):
                     f"server {json.dumps(net['link']['server'])}")
 
 
-def require_coupler_before_dropout(trip, ft, dropout_s):
-    """Skip (with the figures) when the Modbus coupler went stale on its own, before the injected dropout.
+def last_fresh_sample_t(trip, log, period_s):
+    """Plant time [s] of the last F/T sample before a STALE trip, read from the log's own cycles.
 
-    The trip's value is how long the F/T sample number had not advanced, so the staleness began at
-    `t - value`. Before `dropout_s` only the link can have stopped it: polls that missed the 2 ms Modbus
-    timeout, each dropping the connection (seen on a 2-core host whose controller cycle took 2.5-2.9 ms
-    of its 4 ms period: stale from 0.33 s, tripped at 0.63 s). The monitor was right to trip; the
-    dropout's timing is then not what the run shows. Staleness before the dropout with a clean link
-    is a bug, and fails.
+    The trip's value is how long, in the controller's cycles, the F/T sample number had not
+    advanced; the log has one row per cycle, so the row that many cycles before the trip's row is
+    the cycle of the last new sample. Its `t` is on the plant's clock, as the dropout's start is: on
+    a starved host the served plant runs behind the controller's clock (seen: 0.13 s of plant time
+    in the 0.3 s of cycles before a trip), so the trip's own `t` does not date the dropout.
     """
-    began = trip["t"] - trip["value"]  # cycles of the controller's clock back from the plant's: +-20 ms here
-    link_faults = ft["timeouts"] + ft["disconnects"]
-    if began < dropout_s - 0.05 and link_faults > 0:
-        pytest.skip(f"the Modbus link went stale at {began:.3f} s, before the {dropout_s:g} s dropout "
-                    f"(trip at {trip['t']:.3f} s): {ft['timeouts']} timeouts, {ft['disconnects']} disconnects "
-                    f"on this host; link {json.dumps(ft)}")
+    i_trip = int(np.argmax(log["safety"] != 0))
+    return float(log["t"][i_trip - int(round(trip["value"] / period_s))])
 
 
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
@@ -210,15 +205,19 @@ def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
     require_real_time(m)  # a slow machine's Modbus polls time out and can go stale before the dropout
     t0 = trips(m)[0]
     assert t0["reason"] == "stale" and "F/T sample number has not advanced" in t0["message"]
-    require_coupler_before_dropout(t0, m["link"]["ft"], dropout_s=0.5)
-    assert t0["t"] == pytest.approx(0.5 + 0.3, abs=0.1)  # more than stale_s after the last sample
+    assert t0["value"] == pytest.approx(0.3 + 0.004) and t0["limit"] == 0.3  # more than stale_s of cycles
     assert m["ground_truth"] == "none" and m["contact_lost_s"] is None
     log = read_log(tmp_path / LOG_DIRNAME)
+    last = last_fresh_sample_t(t0, log, cfg["control.period_s"])
+    st = m["link"]["ft"]
+    if last < 0.5 - 0.02 and st["timeouts"] + st["disconnects"] > 0:
+        pytest.skip(f"the Modbus link went stale at {last:.3f} s of plant time, before the 0.5 s dropout "
+                    f"(trip at {t0['t']:.3f} s): polls missed the 2 ms timeout on this host; link {json.dumps(st)}")
+    assert last == pytest.approx(0.5, abs=0.02) and t0["t"] > 0.5  # the dropout, not the link, stopped the samples
     assert np.isnan(log["f_true"][:, :3]).all() and np.isnan(log["plate_p"]).all() and np.isnan(log["plate_euler"]).all()
     assert np.isfinite(log["f_e"]).all() and np.abs(log["f_e"][:, :3]).max() < 5.0  # WAGO-read, compensated, no contact yet
     # every cycle polled the coupler (plus the bias reads); on this shared machine an odd poll can miss the
     # 2 ms Modbus timeout and reconnect, so count attempts, not successes
-    st = m["link"]["ft"]
     assert st["reads"] + st["timeouts"] + st["disconnects"] + st["exceptions"] >= len(log["t"])
     assert st["reads"] >= 0.95 * len(log["t"])
     session = json.loads(re.search(r"session (\{.*\})", out).group(1))
