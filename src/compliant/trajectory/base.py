@@ -80,9 +80,19 @@ def check_duration(T, name: str = "duration", allow_zero: bool = False) -> float
     return Tf
 
 
-def check_positive(x, n: int, name: str) -> np.ndarray:
-    """Return a limit as a (n,) float array; a scalar is broadcast. Every entry must be > 0."""
-    a = np.asarray(x, dtype=float)
+def check_positive(x, n: int | None, name: str, unit: str = ""):
+    """A limit as a (n,) float array, a scalar broadcast; with n None one float. Every entry finite and > 0.
+
+    ConfigError naming `name` (and `unit`, e.g. "m") otherwise.
+    """
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a real number{' (' + unit + ')' if unit else ''}, got {x!r}") from None
+    if n is None:
+        if a.ndim != 0 or not (math.isfinite(float(a)) and a > 0.0):
+            raise ConfigError(f"{name} must be finite and > 0{' ' + unit if unit else ''}, got {x!r}")
+        return float(a)
     if a.ndim == 0:
         a = np.full(n, float(a))
     a = vec(a, n, name)

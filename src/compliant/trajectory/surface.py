@@ -48,18 +48,9 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
+from .base import check_positive
 
 _Z3 = (0.0, 0.0, 0.0)
-
-
-def _positive(x, name: str, what: str) -> float:
-    try:
-        xf = float(x)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a real number of metres, got {x!r}") from None
-    if not (math.isfinite(xf) and xf > 0.0):
-        raise ConfigError(f"{name} must be finite and > 0 m ({what}), got {x!r}")
-    return xf
 
 
 class Surface:
@@ -162,8 +153,8 @@ class Plane(Surface):
         else:
             if len(size) != 2:
                 raise ConfigError(f"plane size must be a pair (a, b) of lengths in m, got {size!r}")
-            self.size = (_positive(size[0], "plane size a", "extent along u"),
-                         _positive(size[1], "plane size b", "extent along v"))
+            self.size = (check_positive(size[0], None, "plane size a (extent along u)", "m"),
+                         check_positive(size[1], None, "plane size b (extent along v)", "m"))
 
     def _jet_rows(self, u, v):
         return ((float(u), 0.0, float(v)),) + self._TAIL, self._R
@@ -193,8 +184,8 @@ class Cylinder(Surface):
     name = "cylinder"
 
     def __init__(self, radius: float, length: float | None = None):
-        self.radius = _positive(radius, "cylinder radius", "valid: > 0")
-        self.length = None if length is None else _positive(length, "cylinder length", "valid: > 0")
+        self.radius = check_positive(radius, None, "cylinder radius", "m")
+        self.length = None if length is None else check_positive(length, None, "cylinder length", "m")
 
     def _jet_rows(self, u, v):
         r = self.radius
@@ -232,7 +223,7 @@ class Sphere(Surface):
     euclidean = False
 
     def __init__(self, radius: float, max_elevation: float = math.radians(80.0)):
-        self.radius = _positive(radius, "sphere radius", "valid: > 0")
+        self.radius = check_positive(radius, None, "sphere radius", "m")
         me = float(max_elevation)
         if not (0.0 < me < 0.5 * math.pi):
             raise ConfigError(f"sphere max_elevation must be in (0, pi/2) rad (the poles are singular), "
