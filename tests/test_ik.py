@@ -262,9 +262,10 @@ def test_unsupported_tables_point_to_numeric_ik(tmp_path):
     robot = Robot.from_dh("offset-wrist", dh, link_inertials("rx160"))
     with pytest.raises(ConfigError, match="spherical wrist needs d5 = 0"):
         solve_branches(robot, robot.fkine(np.zeros(6)))
-    path = tmp_path / "rx160.urdf"
-    path.write_text(rx160_urdf("rx160"))
-    with pytest.raises(ConfigError, match="no DH table.*ikine_numeric"):
+    path = tmp_path / "offset-wrist.urdf"  # the RX160 with axis 5 moved 5 cm off axis 4: no spherical wrist
+    path.write_text(rx160_urdf("rx160").replace('<origin xyz="0 0 0.625" rpy="0 0 0"/><parent link="link_4"/>',
+                                                '<origin xyz="0.05 0 0.625" rpy="0 0 0"/><parent link="link_4"/>'))
+    with pytest.raises(ConfigError, match="no spherical wrist.*ikine_numeric"):
         Robot.from_urdf(str(path)).ikine_all(np.eye(4))
 
 

@@ -199,7 +199,8 @@ def test_singularity_detection_at_constructed_configurations():
 
 
 def test_singularities_needs_the_family_shape(tmp_path):
-    path = tmp_path / "rx160.urdf"
-    path.write_text(rx160_urdf("rx160"))
-    with pytest.raises(ConfigError, match="no DH table"):
+    path = tmp_path / "offset-wrist.urdf"  # the RX160 with axis 5 moved 5 cm off axis 4: no spherical wrist
+    path.write_text(rx160_urdf("rx160").replace('<origin xyz="0 0 0.625" rpy="0 0 0"/><parent link="link_4"/>',
+                                                '<origin xyz="0.05 0 0.625" rpy="0 0 0"/><parent link="link_4"/>'))
+    with pytest.raises(ConfigError, match="no spherical wrist"):
         K.singularities(Robot.from_urdf(str(path)), np.zeros(6))

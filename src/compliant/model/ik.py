@@ -14,8 +14,17 @@ Accepted DH shape (modified DH, `compliant.robots.dh`), the RX160 family:
     5    0     -pi/2   0
     6    0     +pi/2   d6     flange = DH frame 6
 
-Any other table raises ConfigError; use `ikine_numeric` for it (and for URDF
-robots, which have no DH table).
+Any other table raises ConfigError; use `ikine_numeric` for it.
+
+URDF arms (no DH table): `geometry` reads a table of this shape off the
+joint axes at q = 0 (`dh_axes`, the common-normal construction) when the arm
+has one (6 revolute joints, joint 1 across joint 2, 2 parallel to 3, axes
+4-6 meeting in one point, ...), with a sign per joint (theta_i = s_i q_i +
+offset_i), frame 0 placed in W and the flange hung on DH frame 6 by a
+constant transform; the closed form then serves the URDF arm as it serves
+the DH arm. `has_closed_form` says whether an arm has it; `Robot.ikine` uses
+the numeric `ikine_near` for one that does not (the UR arms, whose wrist
+axes do not meet, and every 7-joint arm).
 
 Solution branches and flags (`IKFlags`):
 
@@ -50,6 +59,8 @@ import pinocchio as pin
 from .._check import mat, vec
 from ..errors import ConfigError, ShapeError, UnreachableError
 from ..spatial import check_rot, log3
+from .dh import DHRow
+from .dh_axes import AXIS_TOL, dh_from_axes, wrist_miss
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
@@ -104,29 +115,36 @@ class WristArmGeometry:
     d4: float
     d6: float
     offsets: np.ndarray  # (6,) theta offsets of rows 1..6
+    signs: np.ndarray | None = None  # (6,) theta_i = signs_i q_i + offset_i; None: all +1 (a DH arm)
+    T_F6: np.ndarray | None = None  # (4, 4) DH frame 6 in the flange frame; None: the flange is frame 6
 
 
 _SHAPE = ((None, -HALF_PI), (None, 0.0), (0.0, HALF_PI), (0.0, -HALF_PI), (0.0, HALF_PI))
+
+
+def _row_reason(i: int, row: DHRow) -> str | None:
+    """Why DH row i (2..6) does not fit the closed form (module docstring), or None when it does."""
+    a_req, alpha_req = _SHAPE[i - 2]
+    if abs(math.remainder(row.alpha - alpha_req, TWO_PI)) > 1e-9 or (a_req is not None and abs(row.a) > 1e-12):
+        want = f"alpha = {alpha_req:+.4f}" + ("" if a_req is None else ", a = 0")
+        return (f"DH row {i} has a = {row.a}, alpha = {row.alpha}; the spherical-wrist solver needs {want} "
+                "(RX160 family shape, see compliant.robots.ik)")
+    if i == 5 and abs(row.d) > 1e-12:
+        return f"DH row 5 has d = {row.d}; a spherical wrist needs d5 = 0"
+    if (i == 3 and row.a <= 0) or (i == 4 and row.d <= 0):
+        what = "a3 > 0 (the upper arm's length)" if i == 3 else "d4 > 0 (the forearm's length)"
+        return f"the closed form needs {what}, got {row.a if i == 3 else row.d}"
+    return None
 
 
 @lru_cache(maxsize=64)
 def _geometry_of(dh: tuple) -> WristArmGeometry:
     if len(dh) != 6:
         raise ConfigError(f"closed-form IK needs a 6-row DH table, got {len(dh)} rows; use ikine_numeric")
-    for i, (row, (a_req, alpha_req)) in enumerate(zip(dh[1:], _SHAPE), start=2):
-        if abs(math.remainder(row.alpha - alpha_req, TWO_PI)) > 1e-9 or (a_req is not None and abs(row.a) > 1e-12):
-            want = f"alpha = {alpha_req:+.4f}" + ("" if a_req is None else ", a = 0")
-            raise ConfigError(
-                f"closed-form IK: DH row {i} has a = {row.a}, alpha = {row.alpha}; the spherical-wrist "
-                f"solver needs {want} (RX160 family shape, see compliant.robots.ik); use ikine_numeric"
-            )
-    if abs(dh[4].d) > 1e-12:
-        raise ConfigError(f"closed-form IK: DH row 5 has d = {dh[4].d}; a spherical wrist needs d5 = 0; use ikine_numeric")
-    if dh[2].a <= 0 or dh[3].d <= 0:
-        raise ConfigError(
-            f"closed-form IK needs a3 > 0 and d4 > 0 (upper arm and forearm lengths), "
-            f"got a3 = {dh[2].a}, d4 = {dh[3].d}; use ikine_numeric"
-        )
+    for i in range(2, 7):
+        why = _row_reason(i, dh[i - 1])
+        if why is not None:
+            raise ConfigError(f"closed-form IK: {why}; use ikine_numeric")
     r1 = dh[0]
     ca, sa = math.cos(r1.alpha), math.sin(r1.alpha)
     T_pre = np.array([[1.0, 0, 0, r1.a], [0, ca, -sa, 0], [0, sa, ca, 0], [0, 0, 0, 1.0]])
@@ -135,16 +153,47 @@ def _geometry_of(dh: tuple) -> WristArmGeometry:
     )
 
 
+def _geometry_of_axes(robot) -> WristArmGeometry:
+    """The closed-form geometry of an arm without a DH table, from its joint axes (`dh_axes`), or ConfigError."""
+    if robot.n != 6:
+        raise ConfigError(f"{robot.name} has {robot.n} joints; the closed form takes 6")
+    miss = wrist_miss(robot)
+    if miss > AXIS_TOL:
+        raise ConfigError(f"{robot.name}: its last three joint axes do not meet in one point (they miss it by "
+                          f"{miss * 1e3:.4g} mm): no spherical wrist")
+    t = dh_from_axes(robot, _row_reason)
+    g = _geometry_of(t.rows)
+    return WristArmGeometry(np.linalg.solve(robot.X_WB, t.T_W0), g.d1, g.a2, g.s, g.a3, g.d4, g.d6, g.offsets,
+                            t.signs, np.linalg.inv(t.T_nF))
+
+
 def geometry(robot) -> WristArmGeometry:
-    """The checked closed-form geometry of `robot`, or ConfigError (no DH table, wrong shape)."""
+    """The checked closed-form geometry of `robot`, or ConfigError (a DH table of another shape, a URDF arm
+    whose axes have none: module docstring)."""
     dh = robot.dh
-    if dh is None:
-        raise ConfigError(f"{robot.name}: no DH table (URDF robot); closed-form IK is not available, use ikine_numeric")
+    source = robot.model if dh is None else dh
     hit = _GEOMETRY_CACHE.get(robot)
-    if hit is None or hit[0] is not dh:
-        hit = (dh, _geometry_of(tuple(dh)))
+    if hit is None or hit[0] is not source:
+        try:
+            g = _geometry_of(tuple(dh)) if dh is not None else _geometry_of_axes(robot)
+        except ConfigError as e:
+            if dh is not None:
+                raise
+            g = ConfigError(f"{e}; closed-form IK is not available, use ikine_numeric")
+        hit = (source, g)
         _GEOMETRY_CACHE[robot] = hit
+    if isinstance(hit[1], ConfigError):
+        raise ConfigError(str(hit[1]))
     return hit[1]
+
+
+def has_closed_form(robot) -> bool:
+    """Whether `robot` has the closed-form IK (a DH table or joint axes of the module docstring's shape)."""
+    try:
+        geometry(robot)
+    except ConfigError:
+        return False
+    return True
 
 
 _GEOMETRY_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -187,6 +236,9 @@ def flange_in_frame0(robot, X, frame: str = "tip") -> tuple[np.ndarray, np.ndarr
     elif frame != "flange":
         raise ConfigError(f"IK frame must be 'tip' or 'flange', got {frame!r}")
     R_W0, p_W0 = frame0_of(robot)
+    T = geometry(robot).T_F6
+    if T is not None:  # a URDF arm's flange is not DH frame 6
+        R, p = R @ T[:3, :3], p + R @ T[:3, 3]
     return R_W0.T @ R, R_W0.T @ (p - p_W0)
 
 
@@ -227,6 +279,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
     R = R06.tolist()
     px, py, pz = (p06 - g.d6 * R06[:, 2]).tolist()  # wrist centre, frame 0
     off = g.offsets
+    sg = np.ones(6) if g.signs is None else g.signs
     qn = None if q_near is None else vec(q_near, 6, "q_near")
 
     # q1: (px, py) = Rz(t1) (x, s): x = +-sqrt(rho^2 - s^2) is the in-plane distance to axis 1
@@ -239,7 +292,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
         )
     x = math.sqrt(max(x2, 0.0))
     if x < DEGENERATE_TOL and abs(g.s) < DEGENERATE_TOL:
-        shoulders = (((0.0 if qn is None else qn[0]) + off[0], 0.0, Shoulder.SINGULAR),)
+        shoulders = (((0.0 if qn is None else sg[0] * qn[0]) + off[0], 0.0, Shoulder.SINGULAR),)
     else:
         phi = math.atan2(py, px)
         shoulders = ((phi - math.atan2(g.s, x), x, Shoulder.FRONT), (phi - math.atan2(g.s, -x), -x, Shoulder.BACK))
@@ -248,7 +301,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
 
     Z = pz - g.d1
     a3, d4 = g.a3, g.d4
-    th4_free = (0.0 if qn is None else qn[3]) + off[3]
+    th4_free = (0.0 if qn is None else sg[3] * qn[3]) + off[3]
     Q, flags, far = [], [], []
     for t1, xi, sflag in shoulders:
         # planar arm in frame 2 before theta2: u = Rz(t2) (a3 + d4 sin t3, -d4 cos t3)
@@ -287,7 +340,8 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
             f"wrist centre at {min(far):.6g} m from the joint-2 axis (nearest shoulder branch) is outside "
             f"the reach [{abs(a3 - d4):.6g}, {a3 + d4:.6g}] m (|a3 - d4|, a3 + d4): pose unreachable"
         )
-    return np.array(Q) - off, flags
+    Q = np.array(Q) - off
+    return (Q if g.signs is None else Q * g.signs), flags
 
 
 def shift_into_range(Q, lower, upper, ref, tol: float = RANGE_TOL):

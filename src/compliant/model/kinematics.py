@@ -25,7 +25,7 @@ import numpy as np
 from .._check import vec
 from ..errors import ConfigError, ShapeError, SingularityError
 from ..spatial import SINGULAR_TOL, euler_rate_matrix_dot, euler_rate_matrix_inv, rot_to_euler
-from .ik import frame0_of, geometry
+from .ik import flange_in_frame0, frame0_of, geometry
 
 #: Default DLS parameters (our choice, not from the thesis): damping starts when
 #: the smallest singular value of J drops below THRESHOLD and reaches DAMPING at 0.
@@ -201,11 +201,15 @@ def singularities(
     """
     q = robot.check_q(q)
     g = geometry(robot)
-    th = q + np.asarray(g.offsets)
+    th = (q if g.signs is None else g.signs * q) + np.asarray(g.offsets)
     wrist_m = abs(math.sin(th[4]))
     elbow_m = abs(math.cos(th[2]))  # beta = theta3 - pi/2
-    R_W0, p_W0 = frame0_of(robot)
-    pw = R_W0.T @ (robot.fkine(q, "wrist")[:3, 3] - p_W0)  # wrist centre in frame 0
+    if g.T_F6 is None:
+        R_W0, p_W0 = frame0_of(robot)
+        pw = R_W0.T @ (robot.fkine(q, "wrist")[:3, 3] - p_W0)  # wrist centre in frame 0
+    else:  # a URDF arm: its "wrist" frame (joint 5's origin) need not be the wrist centre
+        R06, p06 = flange_in_frame0(robot, robot.fkine(q, "flange"), "flange")
+        pw = p06 - g.d6 * R06[:, 2]
     shoulder_d = math.sqrt(max(pw[0] ** 2 + pw[1] ** 2 - g.s**2, 0.0))
     return SingularityReport(
         wrist_m < wrist_tol, elbow_m < elbow_tol, shoulder_d < shoulder_tol, wrist_m, elbow_m, shoulder_d

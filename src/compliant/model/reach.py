@@ -5,9 +5,9 @@ of each pose in turn, each from the previous solution (continuity along a
 path; the first from q_near), and refuses with one line naming the first bad
 point (UnreachableError) when it is
 
-- out of reach: no IK solution (closed form when the robot has a DH table of
-  the RX160's shape, `ik.ikine`; numeric otherwise, `ik.ikine_near`, with the
-  residual it could not remove);
+- out of reach: no IK solution (closed form when the arm has it, a DH table or
+  URDF joint axes of the RX160's shape, `ik.ikine`; numeric otherwise,
+  `ik.ikine_near`, with the residual it could not remove);
 - within `limit_margin_deg` of a joint limit (the joint and the margin named);
 - near a singularity: `sigma_min(J_n) < sigma_min`, where J_n is the tip
   Jacobian made dimensionless, its linear rows divided by the arm's
@@ -60,16 +60,6 @@ def scaled_sigma_min(robot, q, length: float | None = None, frame: str = "tip") 
     return float(np.linalg.svd(J, compute_uv=False)[-1])
 
 
-def _has_closed_form(robot) -> bool:
-    if robot.dh is None:
-        return False
-    try:
-        ik.geometry(robot)
-    except ConfigError:
-        return False
-    return True
-
-
 def reach_check(
     robot,
     X_WE_list,
@@ -96,7 +86,7 @@ def reach_check(
     if not (math.isfinite(sigma_min) and sigma_min >= 0):
         raise ConfigError(f"sigma_min must be finite and >= 0, got {sigma_min}")
     q = vec(q_near, robot.n, "q_near")
-    closed = _has_closed_form(robot)
+    closed = ik.has_closed_form(robot)
     L = characteristic_length(robot)
     lim = robot.limits
     margin = limit_margin_deg * D2R

@@ -173,7 +173,7 @@ class Robot:
 
         The last joint's frame plays the role of the flange; the tool is
         mounted along its z axis. Limits default to the URDF's own.
-        Closed-form IK needs a DH table; URDF robots use the numerical IK.
+        Closed-form IK where its joint axes have the spherical-wrist shape (`ik`), numeric IK otherwise.
         """
         try:
             model = pin.buildModelFromUrdf(str(path))
@@ -353,8 +353,9 @@ class Robot:
         return ik.ikine_all(self, X, **kw)
 
     def ikine(self, X, q_near=None, **kw):
-        """The IK solution nearest `q_near`: closed form with a DH table (`ik.ikine`), else numeric (`ik.ikine_near`)."""
-        if self.dh is None:
+        """The IK solution nearest `q_near`: closed form where the arm has it (`ik.ikine`; a DH table or URDF axes of
+        the spherical-wrist shape, `ik.has_closed_form`), else numeric (`ik.ikine_near`)."""
+        if not ik.has_closed_form(self):
             return ik.ikine_near(self, X, np.zeros(self.n) if q_near is None else q_near, frame=kw.get("frame", "tip"))
         return ik.ikine(self, X, q_near=q_near, **kw)
 
