@@ -264,45 +264,12 @@ def robot_from_urdf(
         raise ConfigError(f"{fname}: a URDF arm needs its tip link named (tip_link = ...), got {tip_link!r}")
     if not path.is_file():
         raise ConfigError(f"cannot read URDF {str(path)!r}: no such file")
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as e:
-        raise ConfigError(f"cannot read URDF {str(path)!r}: {str(e).strip().splitlines()[0] if str(e).strip() else e!r}") from e
-    if not base_link:
-        base_link = next(f.name for f in full.frames if f.type == pin.FrameType.BODY)
-    chain = _chain(full, fname, base_link, tip_link)
-    n = len(chain)
-    locked = [j for j in range(1, full.njoints) if j not in chain]
-    geoms = []
-    if visuals:
-        dirs = [str(d) for d in (package_dirs or [])]
-        try:
-            geoms = [pin.buildGeomFromUrdf(full, str(path), t, package_dirs=dirs)
-                     for t in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)]
-        except (RuntimeError, ValueError, OSError) as e:
-            raise ConfigError(f"{fname}: cannot load its meshes ({str(e).strip().splitlines()[0]}); "
-                              f"give package_dirs or visuals=False") from e
-    q_lock = _lock_config(full, locked)
-    if geoms:
-        red, geoms = pin.buildReducedModel(full, geoms, locked, q_lock)
-    else:
-        red = pin.buildReducedModel(full, locked, q_lock) if locked else full
-    assert red.njoints == n + 1 and all(red.parents[j] == j - 1 for j in range(1, n + 1))
-
-    base = red.frames[red.getFrameId(base_link, pin.FrameType.BODY)]
-    tip = red.frames[red.getFrameId(tip_link, pin.FrameType.BODY)]
+    parsed = _parsed(path, base_link, tip_link, tuple(str(d) for d in (package_dirs or [])), bool(visuals))
+    full_name, red, n, base, X_JT, limits, meshes = parsed
     X_WB = np.eye(4) if X_WB is None else np.asarray(X_WB, dtype=float)
     if X_WB.shape != (4, 4):
         raise ConfigError(f"X_WB must be a (4, 4) homogeneous transform, got shape {X_WB.shape}")
-    X_WU = pin.SE3(X_WB[:3, :3].copy(), X_WB[:3, 3].copy()) * base.placement.inverse()  # W from the URDF root
-    X_JT = tip.placement  # tip link in the last joint's frame (q = 0)
-    kind, a = _axis_of(red.joints[n])
-    p = X_JT.translation
-    off = float(np.linalg.norm(p - np.dot(p, a) * a))
-    if kind == "R" and off > ON_AXIS_TOL:
-        raise ConfigError(f"{fname}: tip link {tip_link!r} lies {off * 1e3:.6g} mm off the axis of the last joint "
-                          f"{red.names[n]!r}; choose a tip link whose origin is on that axis (the flange)")
-
+    X_WU = pin.SE3(X_WB[:3, :3].copy(), X_WB[:3, 3].copy()) * base.inverse()  # W from the URDF root
     skeleton = pin.Model()
     bodies = []
     for j in range(1, n + 1):
@@ -316,13 +283,76 @@ def robot_from_urdf(
             I = I.se3Action(X_JT.inverse())
         skeleton.addJoint(j - 1, _joint_model(kind, a), P, red.names[j])
         bodies.append(LinkInertial(float(I.mass), np.array(I.lever, float), np.array(I.inertia, float)))
-    robot = Robot.from_chain(name or full.name, skeleton, bodies, _limits(red, fname), X_WB=X_WB, tool=tool,
+    robot = Robot.from_chain(name or full_name, skeleton, bodies, limits, X_WB=X_WB, tool=tool,
                              sensor_mount_rad=sensor_mount_rad, armature=armature)
     robot.friction = FrictionModel(estimated_friction(robot.limits.tau_max))
+    robot.visuals = meshes
+    return robot
+
+
+#: URDF files parsed in this process: (file, its mtime and size, base link, tip link, package dirs, visuals) ->
+#: what `robot_from_urdf` builds every Robot from. A run asks for its arms several times (the controller's,
+#: the plant's, the reach check, the homes); the file and its meshes are read once. Each Robot gets its own
+#: Pinocchio model and data (`Robot.from_chain`); what is shared is never written (read-only arrays, SE3 copies).
+_PARSED: dict = {}
+_PARSED_MAX = 8  # files kept [our choice]; the oldest goes first
+
+
+def _parsed(path: Path, base_link, tip_link, package_dirs: tuple, visuals: bool):
+    """(URDF name, reduced model, n, base link placement, tip in the last joint, limits, visuals) of the chain, cached."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, base_link, tip_link, package_dirs, visuals)
+    hit = _PARSED.get(key)
+    if hit is None:
+        hit = _parse(path, base_link, tip_link, package_dirs, visuals)
+        while len(_PARSED) >= _PARSED_MAX:
+            _PARSED.pop(next(iter(_PARSED)))
+        _PARSED[key] = hit
+    return hit
+
+
+def _parse(path: Path, base_link, tip_link, package_dirs: tuple, visuals: bool):
+    fname = path.name
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as e:
+        raise ConfigError(f"cannot read URDF {str(path)!r}: {str(e).strip().splitlines()[0] if str(e).strip() else e!r}") from e
+    if not base_link:
+        base_link = next(f.name for f in full.frames if f.type == pin.FrameType.BODY)
+    chain = _chain(full, fname, base_link, tip_link)
+    n = len(chain)
+    locked = [j for j in range(1, full.njoints) if j not in chain]
+    geoms = []
+    if visuals:
+        try:
+            geoms = [pin.buildGeomFromUrdf(full, str(path), t, package_dirs=list(package_dirs))
+                     for t in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)]
+        except (RuntimeError, ValueError, OSError) as e:
+            raise ConfigError(f"{fname}: cannot load its meshes ({str(e).strip().splitlines()[0]}); "
+                              f"give package_dirs or visuals=False") from e
+    q_lock = _lock_config(full, locked)
+    if geoms:
+        red, geoms = pin.buildReducedModel(full, geoms, locked, q_lock)
+    else:
+        red = pin.buildReducedModel(full, locked, q_lock) if locked else full
+    assert red.njoints == n + 1 and all(red.parents[j] == j - 1 for j in range(1, n + 1))
+
+    base = pin.SE3(red.frames[red.getFrameId(base_link, pin.FrameType.BODY)].placement)
+    X_JT = pin.SE3(red.frames[red.getFrameId(tip_link, pin.FrameType.BODY)].placement)  # tip link in the last joint (q = 0)
+    kind, a = _axis_of(red.joints[n])
+    p = X_JT.translation
+    off = float(np.linalg.norm(p - np.dot(p, a) * a))
+    if kind == "R" and off > ON_AXIS_TOL:
+        raise ConfigError(f"{fname}: tip link {tip_link!r} lies {off * 1e3:.6g} mm off the axis of the last joint "
+                          f"{red.names[n]!r}; choose a tip link whose origin is on that axis (the flange)")
+    meshes = ()
     if geoms:
         # joint 0's geometry in the base frame B (the scene's base body sits at X_WB): U -> B is base.placement^-1
-        robot.visuals = _visuals(*geoms, {0: base.placement.inverse(), n: X_JT.inverse()})
-    return robot
+        meshes = _visuals(*geoms, {0: base.inverse(), n: X_JT.inverse()})
+        for _, X, _, scale in meshes:
+            X.setflags(write=False)
+            scale.setflags(write=False)
+    return full.name, red, n, base, X_JT, _limits(red, fname), meshes
 
 
 # ------------------------------------------------------------------ one entry point
