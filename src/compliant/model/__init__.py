@@ -18,7 +18,7 @@ from .dh import DHRow, JointLimits, dh_fkine, dh_transform
 from .forward import accel, accel_explicit
 from .friction import NOMINAL_FRICTION, FrictionModel, FrictionParams, coupling_matrix
 from .params import Perturbation, attach_nominal, parameter_summary, perturbed
-from .reach import SIGMA_MIN, characteristic_length, reach_check, scaled_sigma_min
+from .reach import SIGMA_MIN, characteristic_length, reach_check, reach_check_path, scaled_sigma_min
 from .rigid import (
     GRAVITY,
     NE,
@@ -94,6 +94,7 @@ __all__ = [
     "perturbed",
     "potential_energy",
     "reach_check",
+    "reach_check_path",
     "rne",
     "robot_from_source",
     "robot_from_urdf",

@@ -16,6 +16,13 @@ point (UnreachableError) when it is
   1 / sigma_min is the largest joint rate per unit normalised tip rate, the
   same number for an arm scaled up or down.
 
+`reach_check_path(robot, pose_at, times, name_at, q_near)` does the same
+along a path sampled at `times` (a scenario's: every vertex and via point,
+and at most 5 mm of arc apart, `SurfaceTrajectory.check_times`), and checks
+that the joints move continuously between neighbours: a jump of more than
+MAX_JUMP_DEG that halving the step does not shrink (the IK changed branch,
+or no continuous motion exists there) is refused too.
+
 The default threshold SIGMA_MIN = 0.01: measured on the RX160 and the UR5,
 sigma_min grows by 0.0055 per degree of q5 away from the wrist singularity
 and by 0.0025 per degree of elbow angle away from the stretched arm, so 0.01
@@ -36,6 +43,10 @@ from ..errors import ConfigError, UnreachableError
 from . import ik
 
 SIGMA_MIN = 0.01
+#: reach_check_path: a joint moving more than this [deg] between neighbouring samples has left its IK branch,
+#: halving the step at most HALVINGS times to tell (a continuous motion's step shrinks with it) [our choice]
+MAX_JUMP_DEG = 10.0
+HALVINGS = 7
 D2R = math.pi / 180.0
 
 
@@ -60,6 +71,48 @@ def scaled_sigma_min(robot, q, length: float | None = None, frame: str = "tip") 
     return float(np.linalg.svd(J, compute_uv=False)[-1])
 
 
+def _margins(robot, q, name, limit_margin_deg: float, sigma_min: float, L: float, frame: str) -> None:
+    """UnreachableError when q is within limit_margin_deg of a joint limit or sigma_min of J_n is below sigma_min."""
+    lim = robot.limits
+    to_lo, to_hi = q - lim.lower, lim.upper - q
+    gap = np.minimum(to_lo, to_hi)
+    j = int(np.argmin(gap))
+    if gap[j] < limit_margin_deg * D2R:
+        side, bound = ("lower", lim.lower[j]) if to_lo[j] <= to_hi[j] else ("upper", lim.upper[j])
+        raise UnreachableError(
+            f"point {name!r} is within {limit_margin_deg:g} deg of a joint limit: joint {j + 1} "
+            f"({robot.model.names[j + 1]}) at {q[j] / D2R:.2f} deg is {gap[j] / D2R:.2f} deg from its "
+            f"{side} limit {bound / D2R:.2f} deg"
+        )
+    s = scaled_sigma_min(robot, q, L, frame)
+    if s < sigma_min:
+        raise UnreachableError(
+            f"point {name!r} is near a singularity: sigma_min of the tip Jacobian (linear rows / {L:.3g} m) is "
+            f"{s:.3g} < {sigma_min:g}, at q = [{', '.join(f'{x / D2R:.1f}' for x in q)}] deg"
+        )
+
+
+def _check_args(limit_margin_deg, sigma_min) -> None:
+    if not (math.isfinite(limit_margin_deg) and limit_margin_deg >= 0):
+        raise ConfigError(f"limit_margin_deg must be a finite angle >= 0, got {limit_margin_deg}")
+    if not (math.isfinite(sigma_min) and sigma_min >= 0):
+        raise ConfigError(f"sigma_min must be finite and >= 0, got {sigma_min}")
+
+
+def _solver(robot, frame: str):
+    """solve(X, q_seed, name) -> q: the IK solution nearest q_seed (closed form where the arm has it), or
+    UnreachableError naming the point."""
+    closed = ik.has_closed_form(robot)
+
+    def solve(X, q, name):
+        try:
+            return robot.ikine(X, q_near=q, frame=frame) if closed else ik.ikine_near(robot, X, q, frame=frame)
+        except UnreachableError as e:
+            raise UnreachableError(f"point {name!r} is out of reach: {e}") from None
+
+    return solve
+
+
 def reach_check(
     robot,
     X_WE_list,
@@ -76,41 +129,80 @@ def reach_check(
     previous solution. The error names the first bad point and why: out of
     reach (with the IK residual), within limit_margin_deg of a joint limit, or
     sigma_min of the scaled tip Jacobian below `sigma_min` (module docstring).
+    Only the given poses are checked: for a path, `reach_check_path`.
     """
     Xs = list(X_WE_list)
     names = [f"point {i}" for i in range(1, len(Xs) + 1)] if names is None else [str(n) for n in names]
     if len(names) != len(Xs):
         raise ConfigError(f"reach_check: {len(Xs)} poses but {len(names)} names; give one name per pose")
-    if not (math.isfinite(limit_margin_deg) and limit_margin_deg >= 0):
-        raise ConfigError(f"limit_margin_deg must be a finite angle >= 0, got {limit_margin_deg}")
-    if not (math.isfinite(sigma_min) and sigma_min >= 0):
-        raise ConfigError(f"sigma_min must be finite and >= 0, got {sigma_min}")
+    _check_args(limit_margin_deg, sigma_min)
     q = vec(q_near, robot.n, "q_near")
-    closed = ik.has_closed_form(robot)
+    solve = _solver(robot, frame)
     L = characteristic_length(robot)
-    lim = robot.limits
-    margin = limit_margin_deg * D2R
     out = []
     for X, name in zip(Xs, names):
-        try:
-            q = robot.ikine(X, q_near=q, frame=frame) if closed else ik.ikine_near(robot, X, q, frame=frame)
-        except UnreachableError as e:
-            raise UnreachableError(f"point {name!r} is out of reach: {e}") from None
-        to_lo, to_hi = q - lim.lower, lim.upper - q
-        gap = np.minimum(to_lo, to_hi)
-        j = int(np.argmin(gap))
-        if gap[j] < margin:
-            side, bound = ("lower", lim.lower[j]) if to_lo[j] <= to_hi[j] else ("upper", lim.upper[j])
-            raise UnreachableError(
-                f"point {name!r} is within {limit_margin_deg:g} deg of a joint limit: joint {j + 1} "
-                f"({robot.model.names[j + 1]}) at {q[j] / D2R:.2f} deg is {gap[j] / D2R:.2f} deg from its "
-                f"{side} limit {bound / D2R:.2f} deg"
-            )
-        s = scaled_sigma_min(robot, q, L, frame)
-        if s < sigma_min:
-            raise UnreachableError(
-                f"point {name!r} is near a singularity: sigma_min of the tip Jacobian (linear rows / {L:.3g} m) is "
-                f"{s:.3g} < {sigma_min:g}, at q = [{', '.join(f'{x / D2R:.1f}' for x in q)}] deg"
-            )
+        q = solve(X, q, name)
+        _margins(robot, q, name, limit_margin_deg, sigma_min, L, frame)
         out.append(q.copy())
+    return np.array(out).reshape(len(out), robot.n)
+
+
+def reach_check_path(
+    robot,
+    pose_at,
+    times,
+    name_at,
+    q_near,
+    limit_margin_deg: float = 2.0,
+    sigma_min: float = SIGMA_MIN,
+    frame: str = "tip",
+    max_jump_deg: float = MAX_JUMP_DEG,
+    halvings: int = HALVINGS,
+) -> np.ndarray:
+    """`reach_check` along a path, continuous between its samples: (m, n) joint solutions [rad] at `times`.
+
+    pose_at(t) -> (4, 4) pose of `frame` in W; times: increasing sample times [s] (a path's every vertex and
+    points close enough that nothing between them matters, `SurfaceTrajectory.check_times`); name_at(t) ->
+    the point's name for the error line. Each sample is solved from the previous solution and checked as in
+    `reach_check`. Where a joint moves more than `max_jump_deg` between neighbours, the IK has left its
+    branch (or the arm swings through a near-singularity between them): the interval is halved, its
+    midpoint solved from the earlier neighbour, up to `halvings` times; a jump that does not shrink with
+    the step is refused, in one line naming the two points and the jump.
+    """
+    ts = np.asarray(times, dtype=float)
+    if ts.ndim != 1 or ts.size == 0 or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0):
+        raise ConfigError(f"reach_check_path: times must be a non-empty increasing sequence of finite seconds, got {times!r}")
+    _check_args(limit_margin_deg, sigma_min)
+    if not (math.isfinite(max_jump_deg) and max_jump_deg > 0):
+        raise ConfigError(f"max_jump_deg must be a finite angle > 0, got {max_jump_deg}")
+    solve = _solver(robot, frame)
+    L = characteristic_length(robot)
+    bound = max_jump_deg * D2R
+
+    def at(t, q_seed):
+        name = name_at(t)
+        q = solve(pose_at(t), q_seed, name)
+        _margins(robot, q, name, limit_margin_deg, sigma_min, L, frame)
+        return q
+
+    def step(ta, qa, tb, depth):
+        """q at tb from (ta, qa): solved from qa; where a joint jumps more than the bound, through the midpoint."""
+        qb = at(tb, qa)
+        jump = np.abs(qb - qa)
+        if jump.max() <= bound:
+            return qb
+        if depth >= halvings:
+            j = int(np.argmax(jump))
+            raise UnreachableError(
+                f"between {name_at(ta)!r} and {name_at(tb)!r} joint {j + 1} ({robot.model.names[j + 1]}) jumps "
+                f"{jump[j] / D2R:.1f} deg (> {max_jump_deg:g} deg after {halvings} halvings of the step): the arm "
+                f"has no continuous motion there (a branch change, a singularity or a joint limit in the way)")
+        tm = 0.5 * (ta + tb)
+        return step(tm, step(ta, qa, tm, depth + 1), tb, depth + 1)
+
+    q = at(ts[0], vec(q_near, robot.n, "q_near"))
+    out = [q]
+    for ta, tb in zip(ts[:-1], ts[1:]):
+        q = step(ta, q, tb, 0)
+        out.append(q)
     return np.array(out).reshape(len(out), robot.n)

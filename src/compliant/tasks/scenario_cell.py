@@ -13,9 +13,11 @@ Homes (computed here, checked before the run):
 - robot 1: the tip `task.start_distance_m` in front of the path's first point
   along the surface normal there, the tool z axis along the inward normal y_C
   and x_E = -x_C (the thesis's R_WE1 = R_WC R_CE with C's axes); then every
-  path point is checked for reach (`model.reach.reach_check`: no configuration,
-  or one within 2 deg of a joint limit or near a singularity, is refused with
-  one line naming the point), with the tool at its length under `task.force_n`.
+  path point is checked for reach (`model.reach.reach_check_path` at every vertex
+  and via point and at most REACH_STEP_M of arc apart, the joints continuous
+  between them: no configuration, or one within 2 deg of a joint limit or near
+  a singularity, is refused with one line naming the point), with the tool at
+  its length under `task.force_n`.
 - robot 2 (when `robot2.arm` is not none, it holds the work-piece through the
   soft pad, gripping its back as in the thesis cell, `CellGeometry.X_pad_G`);
   none: the work-piece is fixed in the world.
@@ -35,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, UnreachableError
-from ..model import perturbed, reach_check, robot_from_source
+from ..model import perturbed, reach_check, reach_check_path, robot_from_source
 from ..model.tools import gripper_tool, rigid_tool, spring_ball_tool
 from ..sim.config import CellConfig
 from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
@@ -55,7 +57,7 @@ SEEDS_DEG = {
     "ur10": (0.0, -90.0, 90.0, -90.0, -90.0, 0.0),
     "panda": (0.0, -30.0, 0.0, -120.0, 0.0, 90.0, 45.0),
 }
-REACH_POINTS = 24  # path points checked for reach, evenly in time [our choice]
+REACH_STEP_M = 0.005  # path points checked for reach at most this far apart along the surface [our choice]
 
 
 def is_scenario(cfg: dict) -> bool:
@@ -166,15 +168,18 @@ def home_q1(cfg: dict, robot1, traj: SurfaceTrajectory) -> np.ndarray:
     X_home = transform(R_WE, p_surface - cfg["task.start_distance_m"] * f0.R[:, 1])
     L0 = robot1.tool_length
     q_home = reach_check(robot1, [X_home], ["robot 1's home (the approach start)"], _seed(cfg, 1, robot1))[0]
-    ts = np.linspace(0.0, traj.duration, REACH_POINTS)
-    poses, names = [], []
-    for t in ts:
+
+    def pose_at(t):
         f = traj.sample_frame(t)
-        poses.append(transform(f.R @ R_CE, f.p))
-        names.append(f"path point at t = {t:.2f} s (u, v = {f.uv[0]:.3f}, {f.uv[1]:.3f} m)")
+        return transform(f.R @ R_CE, f.p)
+
+    def name_at(t):
+        u, v = traj.sample_frame(t).uv
+        return f"path point at t = {t:.3f} s (u, v = {u:.4f}, {v:.4f} m)"
+
     try:
         robot1.set_tool_length(robot1.tool.length(cfg["task.force_n"]))  # the spring as it presses
-        reach_check(robot1, poses, names, q_home)
+        reach_check_path(robot1, pose_at, traj.check_times(REACH_STEP_M), name_at, q_home)
     finally:
         robot1.set_tool_length(L0)
     return q_home

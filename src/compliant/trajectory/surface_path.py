@@ -332,6 +332,13 @@ class _Stroke:
         self.length = s[-1]
         return [iv[0] for iv in done] + [piece.span]
 
+    def s_at_breaks(self) -> list[float]:
+        """Surface arc length s [m] at the piece's inner breaks (a spline's via points)."""
+        if self.table is None:
+            return list(self.piece.breaks)
+        starts = [row[0] for row in self.table]  # sigma where each table interval begins (the breaks among them)
+        return [self._s[starts.index(b)] for b in self.piece.breaks]
+
     def sigma(self, s):
         """sigma(s) and its first two derivatives in s."""
         if self.table is None:
@@ -343,6 +350,22 @@ class _Stroke:
         d = (c1 + x * (2 * c2 + x * (3 * c3 + x * (4 * c4 + x * 5 * c5)))) / H
         dd = (2 * c2 + x * (6 * c3 + x * (12 * c4 + x * 20 * c5))) / (H * H)
         return sg, d, dd
+
+
+def _quintic_inverse(y: float) -> float:
+    """x in [0, 1] with h(x) = y for the quintic blend h (monotone), by bisection to round-off."""
+    if y <= 0.0:
+        return 0.0
+    if y >= 1.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if quintic_blend(mid)[0] < y:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def _cross(a, b):
@@ -410,6 +433,21 @@ class SurfaceTrajectory(VectorTrajectory):
             self._t0.append(self._t0[-1] + T)
         self.duration = self._t0[-1] + self.durations[-1]
         self._set_pose(np.eye(4) if X_WP is None else X_WP)
+
+    def check_times(self, max_step: float) -> np.ndarray:
+        """Times [s] at which to check the path (reach, limits): the ends of every stroke (a polyline's
+        vertices), every spline via point, and between them points at most `max_step` [m] of surface arc
+        length apart, evenly in arc length; increasing, 0 and `duration` included."""
+        ds = check_positive(max_step, None, "max_step", "m")
+        out = []
+        for st, t0, T in zip(self.strokes, self._t0, self.durations, strict=True):
+            L = st.length
+            marks = [0.0, *st.s_at_breaks(), L]
+            for a, b in zip(marks[:-1], marks[1:], strict=True):
+                m = max(1, math.ceil((b - a) / ds))
+                out += [t0 + T * _quintic_inverse((a + (b - a) * k / m) / L) for k in range(m)]
+        out.append(self.duration)
+        return np.array(out)
 
     def _set_pose(self, X_WP) -> None:
         self.X_WP = check_transform(X_WP, "work-piece pose X_WP")
