@@ -159,6 +159,27 @@ def rigid_tool(length: float, mass: float, name: str = "rigid") -> Tool:
                 sensor_height=ATI_DELTA_HEIGHT, sensor_mass=min(ATI_DELTA_MASS / 2, m))
 
 
+def rigid_probe_tool(length: float, mass: float, name: str = "rigid") -> Tool:
+    """Robot 1's rigid tool: the ATI Delta transducer at the flange, then a rigid rod to the tip (no spring).
+
+    `length` [m] flange to tip (the transducer's 33.3 mm included), `mass` [kg] with the transducer
+    (more than its 0.913 kg). [est] The rod: a solid cylinder of radius 0.03 m (the spring tool's
+    housing) from the transducer to the tip, holding the rest of the mass; the tip ball's mass is in it.
+    Built like `spring_ball_tool`, so the plant can split it at the gauges (`sim.tool.split_rigid_tool`).
+    """
+    L, m = float(length), float(mass)
+    if not (np.isfinite(L) and L > ATI_DELTA_HEIGHT and np.isfinite(m) and m > ATI_DELTA_MASS):
+        raise ConfigError(f"rigid tool: length {length!r} m must exceed the transducer's {ATI_DELTA_HEIGHT} m and "
+                          f"mass {mass!r} kg its {ATI_DELTA_MASS} kg")
+    m_s, m_t = ATI_DELTA_MASS, m - ATI_DELTA_MASS
+    z_s, z_t = ATI_DELTA_HEIGHT / 2, 0.5 * (ATI_DELTA_HEIGHT + L)
+    z = (m_s * z_s + m_t * z_t) / m
+    I = _cylinder_inertia(m_s, ATI_DELTA_RADIUS, ATI_DELTA_HEIGHT) + np.diag([1, 1, 0]) * m_s * (z_s - z) ** 2
+    I = I + _cylinder_inertia(m_t, 0.03, L - ATI_DELTA_HEIGHT) + np.diag([1, 1, 0]) * m_t * (z_t - z) ** 2
+    return Tool(name=name, length0=L, mass=m, com_F=np.array([0.0, 0.0, z]), inertia_com=I, spring=False,
+                sensor_height=ATI_DELTA_HEIGHT, sensor_mass=m_s / 2)
+
+
 def gripper_tool() -> Tool:
     """Robot 2's gripper, 0.195 m flange to grip point (eq. 2.26).
 

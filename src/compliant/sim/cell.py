@@ -91,8 +91,10 @@ class Cell:
             raise ConfigError(f"Cell needs a CellConfig, got {type(config).__name__}")
         self.robot1 = rx160() if robot1 is None else robot1
         self.robot2 = (rx160l() if robot2 is None else robot2) if config.robot2 else None
-        if self.robot1.tool is None or not self.robot1.tool.spring:
-            raise ConfigError(f"robot1 needs the spring tool with the F/T sensor, got tool {getattr(self.robot1.tool, 'name', None)!r}")
+        tool1 = self.robot1.tool
+        if tool1 is None or not (tool1.spring or tool1.sensor_height > 0):
+            raise ConfigError(f"robot1 needs a tool with the F/T sensor (the spring tool, or a rigid tool with its transducer), "
+                              f"got tool {getattr(tool1, 'name', None)!r}")
         self.scene = build_scene(config, self.robot1, self.robot2)
         self.model = m = self.scene.model
         self.data = mujoco.MjData(m)
@@ -107,7 +109,7 @@ class Cell:
         # the plant's applied forces of every substep: `forces.friction` (Stribeck correction, None
         # without friction), `forces.spring` (the tool spring), `forces.apply`; read-only to others
         self.forces = PlantForces(FrictionCorrection(arms, m.nv) if arms else None,
-                                  SpringForce(self._q_spring, self._v_spring))
+                                  SpringForce(self._q_spring, self._v_spring) if self._q_spring is not None else None)
         seeds = np.random.SeedSequence(int(seed)).spawn(1)
         self.ft = FTSensor(config.ft, np.random.default_rng(seeds[0]))
         self.enc1 = Encoders(self.robot1.limits.encoder_res, config.encoder)
@@ -161,7 +163,8 @@ class Cell:
         self._q1 = np.array([q(f"r1/j{i}") for i in range(1, n1 + 1)])
         self._v1 = np.array([v(f"r1/j{i}") for i in range(1, n1 + 1)])
         self._a1 = np.array([m.actuator(f"r1/m{i}").id for i in range(1, n1 + 1)])
-        self._q_spring, self._v_spring = q("r1/spring"), v("r1/spring")
+        spring = self.robot1.tool.spring  # a rigid tool has no slide joint
+        self._q_spring, self._v_spring = (q("r1/spring"), v("r1/spring")) if spring else (None, None)
         if self.config.robot2:
             self._q2 = np.array([q(f"r2/j{i}") for i in range(1, n2 + 1)])
             self._v2 = np.array([v(f"r2/j{i}") for i in range(1, n2 + 1)])
@@ -515,7 +518,7 @@ class Cell:
     def truth(self) -> Truth:
         d = self.data
         f_W, p_W, touching = self.contact()  # refuses first while a period is in flight (_idle)
-        x = float(d.qpos[self._q_spring])
+        x = float(d.qpos[self._q_spring]) if self._q_spring is not None else 0.0
         X_WE = np.eye(4)
         X_WE[:3, :3] = d.site_xmat[self._site_tip].reshape(3, 3)
         X_WE[:3, 3] = d.site_xpos[self._site_tip]
@@ -533,7 +536,7 @@ class Cell:
             X_WE=_frozen(X_WE),
             tool_length=self._tool_L0 - x,
             deflection=x,
-            spring_force=self.forces.spring.force(x),
+            spring_force=self.forces.spring.force(x) if self.forces.spring is not None else 0.0,
             F_S_S=_frozen(self._F_S_S()),
             X_WP=None if X_WP is None else _frozen(X_WP),
         )

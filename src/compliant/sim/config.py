@@ -40,6 +40,8 @@ class CellConfig:
         robot-2 hold (`Cell.hold_robot2`), as the task schema's robot2.kp/kd:
         6 or 7 numbers, one per joint (`Cell.joint_hold` spreads 6 over a
         7-joint arm: arm gains on joints 1-4, wrist gains on 5-7).
+    tip_radius_m: radius of the tip ball of a rigid tool on robot 1 (`tool.split_rigid_tool`; the
+        spring tool's ball is `tool.ball_radius_m`); its contact takes `tool.friction`.
     backend: the physics substeps in C ("auto": when `compliant._plant` is
         built for this MuJoCo; "compiled": required; "python"), `sim.substeps`.
         Not a plant parameter: the two agree to round-off.
@@ -63,6 +65,7 @@ class CellConfig:
     encoder: EncoderConfig = field(default_factory=EncoderConfig)
     backend: str = "auto"
     workpiece: WorkpieceModel = field(default_factory=WorkpieceModel)
+    tip_radius_m: float = 0.0125
 
     def __post_init__(self):
         dt = self.timestep_s

@@ -117,10 +117,10 @@ class PlantForces:
     ``spring.apply(qpos, qfrc_applied)`` (the same matrix products, table
     lookups and order), with the products written into preallocated
     buffers and `qfrc_applied` (hot path: four calls per control period).
-    `friction` may be None (only the spring).
+    `friction` may be None (only the spring), `spring` None (robot 1's rigid tool: no spring dof).
     """
 
-    def __init__(self, friction: FrictionCorrection | None, spring: SpringForce):
+    def __init__(self, friction: FrictionCorrection | None, spring: SpringForce | None):
         self.friction = friction
         self.spring = spring
         self._fric_on = friction is not None and friction.active
@@ -129,7 +129,7 @@ class PlantForces:
         # what apply reads, bound once (four calls per control period): matrices, table, spring dof
         if self._fric_tab:
             self._Ku, self._KTdF, self._U, self._G = friction._Ku, friction._KTdF, friction._U, friction._G
-        self._sq, self._sv, self._sf = spring.q, spring.v, spring._f
+        self._sq, self._sv, self._sf = (spring.q, spring.v, spring._f) if spring is not None else (None, None, None)
 
     def apply(self, qpos, qvel, qfrc_applied) -> None:
         """Overwrite qfrc_applied with the friction correction (if on), then set the spring's dof to -F(x)."""
@@ -139,4 +139,5 @@ class PlantForces:
             np.matmul(self._KTdF, _interp(u, self._U, self._G), out=qfrc_applied)
         elif self._fric_on:
             qfrc_applied[:] = self.friction.torque(qvel)
-        qfrc_applied[self._sv] = -self._sf(qpos.item(self._sq))  # a Python float: cheaper scalar arithmetic, same value
+        if self._sv is not None:
+            qfrc_applied[self._sv] = -self._sf(qpos.item(self._sq))  # a Python float: cheaper scalar arithmetic, same value

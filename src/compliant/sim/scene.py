@@ -53,7 +53,7 @@ from .config import CellConfig
 from .geometry import transform
 from .inertia import Body, combine, full_inertia
 from .plate import PlateModel
-from .tool import SpringTable, split_tool
+from .tool import SpringTable, split_rigid_tool, split_tool
 from .workpiece import WorkpieceModel
 
 ARM_RGBA = {"r1": (0.85, 0.55, 0.15, 1.0), "r2": (0.25, 0.45, 0.8, 1.0)}
@@ -114,7 +114,8 @@ def _link6_inertial(robot: Robot, extra: Body | None) -> Body:
 def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
     """One arm with its tool as an MjSpec (names without prefix; `build_scene` adds "r1/" or "r2/").
 
-    tag "r1": the spring tool with the F/T sensor (robot 1); "r2": a rigid tool (robot 2's gripper).
+    tag "r1": the spring tool with the F/T sensor (robot 1), or a rigid tool with it (a scenario's
+    robot1.tool = "rigid": no slide joint, its tip ball on the sensor body); "r2": a rigid tool (robot 2's gripper).
     """
     if robot.links is None or len(robot.links) != robot.n:
         raise ConfigError(f"{robot.name}: the simulated cell needs one link inertial per joint (Robot.from_dh or Robot.from_urdf)")
@@ -146,6 +147,8 @@ def arm_spec(robot: Robot, config: CellConfig, tag: str) -> mujoco.MjSpec:
         _add_balancer(spec, robot, bodies)
     if tag == "r1" and robot.tool is not None and robot.tool.spring:
         _add_spring_tool(spec, robot, link6, config)
+    elif tag == "r1" and robot.tool is not None and robot.tool.sensor_height > 0:
+        _add_rigid_sensed_tool(spec, robot, link6, config)
     else:
         _add_rigid_tool(robot, link6, rgba)
     return spec
@@ -292,6 +295,46 @@ def _add_rigid_tool(robot: Robot, link6, rgba) -> None:
     if L > 0:
         _visual(g, type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.04, 0.03, 0.5 * L], pos=[0, 0, 0.5 * L], rgba=rgba)
     g.add_site(name="tip", pos=[0, 0, L])
+
+
+def _add_sensor(spec, robot: Robot, link6, tool_body: Body):
+    """Robot 1's F/T transducer: the body "ft" at the gauges (sensor mount about z_F) with `tool_body` (in F), its site and sensors."""
+    tool = robot.tool
+    c, s = np.cos(robot.sensor_mount_rad), np.sin(robot.sensor_mount_rad)
+    X_FS = transform(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]), (0.0, 0.0, tool.sensor_height))
+    X_SF = np.linalg.inv(X_FS)
+    ft = link6.add_body(name="ft")
+    _set_pose(ft, X_FS)
+    _set_inertial(ft, tool_body.moved(X_SF))
+    ft.add_site(name="ft", size=[0.01, 0, 0])
+    for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, "ft_force"), (mujoco.mjtSensor.mjSENS_TORQUE, "ft_torque")):
+        spec.add_sensor(name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="ft")
+    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[ATI_DELTA_RADIUS, 0.5 * ATI_DELTA_HEIGHT, 0],
+            pos=[0, 0, -0.5 * tool.sensor_height], rgba=(0.7, 0.7, 0.7, 1))
+    return ft, X_SF
+
+
+def _tip_ball(body, radius: float, center) -> None:
+    ball = body.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0])
+    ball.pos = center
+    ball.contype = 0
+    ball.conaffinity = 0
+    ball.mass = 0.0
+    ball.rgba = [0.9, 0.9, 0.95, 1]
+
+
+def _add_rigid_sensed_tool(spec, robot: Robot, link6, config: CellConfig) -> None:
+    """A rigid tool on robot 1 (`tool.split_rigid_tool`): the transducer, then one rigid body to the tip ball; no slide joint."""
+    tool = robot.tool
+    parts = split_rigid_tool(tool, config.tip_radius_m, config.tool.gauge_fraction)
+    _set_inertial(link6, _link6_inertial(robot, parts.flange_part if parts.flange_part.mass > 0 else None))
+    ft, X_SF = _add_sensor(spec, robot, link6, parts.tool_body)
+    L = parts.tip_F[2] - tool.sensor_height
+    _visual(ft, type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.02, 0.5 * (L - config.tip_radius_m), 0],
+            pos=[0, 0, 0.5 * (L - config.tip_radius_m)], rgba=(0.3, 0.3, 0.3, 1))
+    _tip_ball(ft, config.tip_radius_m, (X_SF @ np.r_[parts.ball_center_F, 1.0])[:3])
+    tip = ft.add_site(name="tip")
+    _set_pose(tip, X_SF @ transform(p=parts.tip_F))  # flange-aligned, as the controller's "tip" frame
 
 
 def _add_spring_tool(spec, robot: Robot, link6, config: CellConfig) -> None:

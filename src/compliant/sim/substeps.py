@@ -57,6 +57,8 @@ def mujoco_library() -> str:
 def unsupported(cell) -> str:
     """Why the compiled substeps cannot run `cell` ("" if they can)."""
     f = cell.forces
+    if f.spring is None:  # the compiled loop drives the spring dof of the spring tool [a simplification: Python then]
+        return "robot 1 carries a rigid tool (no spring dof; the compiled loop drives the spring tool's)"
     if f.friction is not None and f.friction.active and not f.friction.tabulated:
         return "the arms' Stribeck exponents differ (the compiled correction reads one table)"
     return ""

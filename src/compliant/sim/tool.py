@@ -1,5 +1,8 @@
 """Robot 1's tool as MuJoCo bodies: F/T transducer split at its gauges, spring plunger, ball.
 
+A rigid tool on robot 1 (`split_rigid_tool`, a scenario's robot1.tool = "rigid") is split at the
+gauges the same way, with no plunger: one body from the gauges to its tip ball.
+
 The tool of `compliant.robots.spring_ball_tool()` is one rigid inertial for
 the controller's model (thesis eq. 2.26). The plant splits it where physics
 does:
@@ -116,6 +119,32 @@ def split_tool(tool: Tool, model: SpringToolModel) -> ToolParts:
     if flange is None:
         flange = Body(0.0, np.zeros(3), np.zeros((3, 3)))
     return ToolParts(flange, body, plunger, c_ball, np.array([0.0, 0.0, L0]))
+
+
+@dataclass(frozen=True)
+class RigidToolParts:
+    """A rigid tool split at the transducer's gauges, both bodies in the flange frame F."""
+
+    flange_part: Body
+    tool_body: Body  # the rest, tip ball included
+    ball_center_F: np.ndarray  # (3,) [m]
+    tip_F: np.ndarray  # (3,) [m]: (0, 0, length)
+
+
+def split_rigid_tool(tool: Tool, tip_radius_m: float, gauge_fraction: float) -> RigidToolParts:
+    """A rigid tool (`model.tools.rigid_tool`) as the plant mounts it on robot 1: the transducer's flange side
+    (`tool.sensor_mass`, as `split_tool`) on link 6, everything else one rigid body on the gauges, ending in a
+    ball of `tip_radius_m` whose far point on the flange z axis is the tip (no slide joint, no spring)."""
+    if tool.spring:
+        raise ConfigError(f"split_rigid_tool needs a rigid tool, got {tool.name!r} (spring=True)")
+    L, r = tool.length(0.0), float(tip_radius_m)
+    if not (np.isfinite(r) and 0 < r < L / 2):
+        raise ConfigError(f"rigid tool tip radius {tip_radius_m!r} m is invalid; valid: in (0, {L / 2:g}) m (half its length)")
+    h_g = gauge_fraction * tool.sensor_height
+    flange = cylinder(tool.sensor_mass, ATI_DELTA_RADIUS, 0.0, h_g) if tool.sensor_mass > 0 else Body(0.0, np.zeros(3), np.zeros((3, 3)))
+    total = Body(tool.mass, np.asarray(tool.com_F, float), np.asarray(tool.inertia_com, float))
+    body = subtract(total, flange, name=f"tool {tool.name!r} minus its flange part") if flange.mass > 0 else total
+    return RigidToolParts(flange, body, np.array([0.0, 0.0, L - r]), np.array([0.0, 0.0, L]))
 
 
 class SpringTable:
