@@ -49,3 +49,6 @@ class ImpedanceControl(TaskSpaceController):
         fC = g.B * self._to_C(T6, ed) + g.K * self._to_C(T6, e) - self._to_C(T6, m.f_e)
         w = r.a + self._to_W(T6, lambda_inv_times(g, fC))
         return self._tau_from_accel(T, w, self.comp.torque(T, m.f_e))
+
+    def seed(self, m, r) -> None:
+        """No integrator to start: the law is bumpless when x_d - x = K^-1 f_e at the hand-over (`switching`)."""

@@ -114,7 +114,8 @@ def check_consistency(cfg: dict) -> None:
 
 
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
-SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.")
+SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.", "gains.impedance.")
+RIGID_TOOL_KEYS = ("robot1.tool_length_m", "robot1.tool_mass_kg", "robot1.tool_tip_radius_m")  # robot1.tool = "rigid" only
 SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg",
                         "robot2.tool_length_m", "robot2.tool_mass_kg", "robot2.swing_axis", "robot2.motion",
                         "robot2.joint_path_deg", "robot2.pose_path")
@@ -123,6 +124,9 @@ SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2
 def check_cell_keys(cfg: dict) -> None:
     """A key the run's cell would not read is refused, not ignored (ConfigError naming it)."""
     if cfg["experiment.cell"] == "thesis":
+        if cfg["experiment.scheme"] == "impedance":
+            raise ConfigError("experiment.scheme = 'impedance' is offered in scenario cells only; valid for the thesis cell: "
+                              "hybrid or parallel (its basic impedance is parallel with task.force_reference = false, Z3)")
         for key, f in SCHEMA.fields.items():
             if (key.startswith(SCENARIO_SECTIONS) or key in SCENARIO_KEYS_ROBOT2) and cfg[key] != f.default:
                 raise ConfigError(f"{key} = {cfg[key]!r} applies to a scenario cell only; valid: experiment.cell = 'scenario' "
@@ -134,6 +138,10 @@ def check_cell_keys(cfg: dict) -> None:
                 if cfg[k + name]:
                     raise ConfigError(f"{k}{name} = {cfg[k + name]!r} is read only with {k}arm = 'urdf' (it is "
                                       f"{cfg[k + 'arm']!r}); valid: {k}arm = 'urdf', or leave {k}{name} empty")
+    check_robot1_tool(cfg)
+    if cfg["experiment.scheme"] == "impedance" and cfg["task.impedance_preload"]:
+        raise ConfigError("task.impedance_preload = true does not apply to experiment.scheme = 'impedance' (it places its "
+                          "reference f_d / K_y into the surface itself); valid: task.impedance_preload = false")
     if not sum(c * c for c in cfg["robot2.swing_axis"]) > 1e-6:
         raise ConfigError(f"robot2.swing_axis = {list(cfg['robot2.swing_axis'])} is invalid; valid: a direction (not zero)")
     motion = cfg["robot2.motion"]
@@ -150,6 +158,20 @@ def check_cell_keys(cfg: dict) -> None:
     if cfg["experiment.task"] == "task2" and cfg["robot2.arm"] == "none":
         raise ConfigError("experiment.task = 'task2' moves the work-piece with robot 2, but robot2.arm = 'none'; valid: "
                           "task1 (the work-piece fixed), or a robot 2 arm")
+
+
+def check_robot1_tool(cfg: dict) -> None:
+    """The rigid tool's keys go with robot1.tool = 'rigid'; its tip ball fits on it."""
+    if cfg["robot1.tool"] != "rigid":
+        for key in RIGID_TOOL_KEYS:
+            if cfg[key] != SCHEMA.fields[key].default:
+                raise ConfigError(f"{key} = {cfg[key]!r} is read only with robot1.tool = 'rigid' (it is {cfg['robot1.tool']!r}, "
+                                  f"whose length and mass are the thesis's); valid: robot1.tool = 'rigid', or leave {key} out")
+        return
+    r, L = cfg["robot1.tool_tip_radius_m"], cfg["robot1.tool_length_m"]
+    if not r < L / 2:
+        raise ConfigError(f"robot1.tool_tip_radius_m = {r:g} m is invalid for robot1.tool_length_m = {L:g} m; "
+                          f"valid: below half the tool's length ({L / 2:g} m)")
 
 
 def check_force_profile(cfg: dict) -> None:

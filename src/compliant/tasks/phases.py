@@ -121,6 +121,7 @@ class TaskPhases:
     force_profile: object | None = None  # phase-3 force along the force axis (a 6-vector trajectory, y); None: force_n
     R_WC0: np.ndarray | None = None  # compliance frame at the path's start (with `path`)
     retreat_m: float = 0.0  # after the path, back along the force axis this far (0: none, the thesis)
+    impedance_k: float | None = None  # the impedance scheme's K_y: the reference sits f_task / K_y into the surface
     t_retreat: float | None = None
     phase: Phase = Phase.BIAS
     t_phase: float = 0.0
@@ -140,7 +141,9 @@ class TaskPhases:
     @classmethod
     def from_config(cls, cfg: dict) -> TaskPhases:
         preload = preload_m(cfg)
+        impedance = cfg["experiment.scheme"] == "impedance"
         return cls(
+            impedance_k=cfg["gains.impedance.k"][1] if impedance else None,
             force_n=cfg["task.force_n"],
             contact_threshold_n=cfg["task.contact_threshold_n"],
             approach_speed_mps=cfg["task.approach_speed_mps"],
@@ -213,9 +216,26 @@ class TaskPhases:
                     self._begin_retreat(self.t_phase, duration)
         if self._retreat is not None:  # RETREAT, then DONE
             return self._retreat_reference(t)
-
+        if self.impedance_k is not None:
+            return self._impedance_reference(self._path_reference(t, phase) if self.path is not None else self._reference(t, phase))
         if self.path is not None:
             return self._path_reference(t, phase)
+        return self._reference(t, phase)
+
+    def _impedance_reference(self, tr: TaskReference) -> TaskReference:
+        """The impedance scheme (no force input): the position reference pushed f_task / K_y along the force axis.
+
+        At rest the target impedance (eq. 3.9) gives K_y (x_d - x) = f_e, so the tip presses with
+        f_task against a rigid surface; against a surface of stiffness k_env the force is
+        f_task k_env / (k_env + K_y). At the switch the offset is f_contact / K_y, where the tip already
+        is in equilibrium (bumpless). Simplification: the offset's rate (the force ramp's) is left out
+        of v_d and a_d (B_y times it is a fraction of a newton for a ramp over task.force_ramp_s).
+        """
+        tr.p = tr.p + tr.f_task[:3] / self.impedance_k
+        return tr
+
+    def _reference(self, t: float, phase: Phase) -> TaskReference:
+        """References of the thesis cell's circle (module doc); the phase logic has run."""
         # every returned array is new (the caller may keep or change them)
         center = None
         if phase == _APPROACH:

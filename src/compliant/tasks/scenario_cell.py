@@ -36,7 +36,7 @@ import numpy as np
 
 from ..errors import ConfigError, UnreachableError
 from ..model import perturbed, reach_check, robot_from_source
-from ..model.tools import gripper_tool, rigid_tool, spring_ball_tool
+from ..model.tools import gripper_tool, rigid_probe_tool, rigid_tool, spring_ball_tool
 from ..sim.config import CellConfig
 from ..sim.geometry import R_WE1, CellGeometry, flange_target, rot_z, transform
 from ..sim.workpiece import WorkpieceModel
@@ -75,7 +75,7 @@ def arm(cfg: dict, which: int):
     if name == "none":
         return None
     if which == 1:
-        tool = spring_ball_tool()
+        tool = robot1_tool(cfg)
     elif (cfg["robot2.tool_length_m"], cfg["robot2.tool_mass_kg"]) == (0.195, 2.0):
         tool = gripper_tool()  # the thesis's gripper (eq. 2.26)
     else:
@@ -100,6 +100,22 @@ def arm(cfg: dict, which: int):
         raise ConfigError(f"robot2.arm = {name!r} has {robot.n} joints; robot 2 (joint computed torque with the "
                           "6-vector gains robot2.kp / robot2.kd) takes a 6-joint arm")
     return robot
+
+
+def robot1_tool(cfg: dict):
+    """Robot 1's tool (`robot1.tool`): the thesis's spring-ball tool, or a rigid one of the given length and mass.
+
+    Both carry the ATI transducer at the flange (`model.tools.rigid_probe_tool`: then a rod to the tip
+    [est]); the F/T compensation and the identification read their mass and centre of mass.
+    """
+    if cfg["robot1.tool"] == "rigid":
+        return rigid_probe_tool(cfg["robot1.tool_length_m"], cfg["robot1.tool_mass_kg"], "rigid")
+    return spring_ball_tool()
+
+
+def tip_radius(cfg: dict) -> float | None:
+    """The rigid tool's tip ball radius [m] (the plant's contact geometry), None for the spring-ball tool."""
+    return cfg["robot1.tool_tip_radius_m"] if cfg["robot1.tool"] == "rigid" else None
 
 
 def plant_arm(cfg: dict, which: int, seed: int):
@@ -261,5 +277,6 @@ class WorkpiecePoses:
 def cell_config(cfg: dict, base: CellConfig) -> CellConfig:
     """The scenario's CellConfig: the thesis cell's settings (`base`) with the scenario's mounting and work-piece."""
     held = cfg["robot2.arm"] != "none"
+    tip = {} if tip_radius(cfg) is None else {"tip_radius_m": tip_radius(cfg)}
     return replace(base, plate="held" if held else "fixed", robot2=held,
-                   workpiece=workpiece(cfg, None if held else X_WP(cfg)))
+                   workpiece=workpiece(cfg, None if held else X_WP(cfg)), **tip)

@@ -22,8 +22,14 @@ PARALLEL_B = (24.0, 20.0, 26.0, 16.0, 16.0, 17.5)
 PARALLEL_KFP = (0.2, 9.0, 0.2, 0.2, 0.2, 0.2)
 PARALLEL_KFD = (0.0, 4.0, 0.0, 0.0, 0.0, 0.0)
 PARALLEL_KFI = (0.0, 13.0, 0.0, 0.0, 0.0, 0.0)
+# Z3 of Table 4.3 (basic impedance): Table 4.2 with Lambda_y 2.5 kg, K_y 1500 N/m, B_y 15 N s/m (gains.IMPEDANCES)
+IMPEDANCE_LAMBDA = (1.0, 2.5, 1.0, 1.0, 1.0, 1.0)
+IMPEDANCE_K = (5500.0, 1500.0, 5750.0, 4700.0, 4500.0, 5000.0)
+IMPEDANCE_B = (24.0, 15.0, 26.0, 16.0, 16.0, 17.5)
 
 POS = dict(lo=0.0, hi=1e6)
+RIGID = dict(rule="read with experiment.cell = 'scenario' and robot1.tool = 'rigid' only")
+SCHEMES = ("hybrid", "parallel", "impedance")  # impedance: scenario cells only (experiments.check_cell_keys)
 SC = dict(rule="read with experiment.cell = 'scenario' only")  # the thesis cell refuses a changed value (check_cell_keys)
 # the arms a scenario may name: built-ins, example-robot-data models (model.sources.EXAMPLE_ROBOTS, checked equal by a test), a URDF
 ARMS = ("rx160", "rx160l", "ur3", "ur5", "ur10", "panda", "urdf")
@@ -34,7 +40,10 @@ SCHEMA = Schema(
         F("experiment.name", "str", "custom", "name of the run (used in the output folder)"),
         F("experiment.description", "str", "", "one line shown by `compliant experiments`"),
         F("experiment.task", "str", "task2", "task1: fixed plate; task2: plate moved by robot 2 (thesis 4.3)", choices=("task1", "task2")),
-        F("experiment.scheme", "str", "parallel", "compliance control scheme of robot 1 (thesis 3.2.3)", choices=("hybrid", "parallel")),
+        F("experiment.scheme", "str", "parallel", "compliance control scheme of robot 1 (thesis 3.2.3): hybrid, parallel, or (scenario cells) "
+          "impedance: the target impedance of eq. 3.9 (gains.impedance.*) without a force loop, its reference pushed f_d / K_y "
+          "into the surface so that it presses with the force profile at rest", choices=SCHEMES,
+          rule="impedance with experiment.cell = 'scenario' only"),
         F("experiment.cell", "str", "thesis", "thesis: the thesis's cell (RX160 + RX160L, the plate of the thesis layout, its circle; "
           "the [plate] and [circle] keys); scenario: arms, work-piece and path from [robot1], [robot2], [workpiece] and [path]",
           choices=("thesis", "scenario")),
@@ -49,6 +58,15 @@ SCHEMA = Schema(
         F("robot1.base_rpy_deg", "vec3", (0.0, 0.0, 0.0), "orientation of robot 1's base in W: roll, pitch, yaw about the fixed x, y, z axes (scenario cells)", "deg", -180.0, 180.0, **SC),
         F("robot1.tool_yaw_deg", "float", 0.0, "turn of robot 1's tool about its own axis (the approach axis) at home, from x_E = -x_C (the thesis's); "
           "the ball tool does not care, a wrist near a joint limit does (scenario cells)", "deg", -180.0, 180.0, **SC),
+        F("robot1.tool", "str", "spring-ball", "robot 1's tool: spring-ball (the thesis's spring-loaded rolling ball, length d_e(f) of eq. 2.27) "
+          "or rigid (constant length robot1.tool_length_m, mass robot1.tool_mass_kg, a ball tip of robot1.tool_tip_radius_m; "
+          "the pad and the contact are then the only compliance) (scenario cells)", choices=("spring-ball", "rigid"), **SC),
+        F("robot1.tool_length_m", "float", 0.2, "robot1.tool = 'rigid': flange to tip along the flange z axis, the F/T transducer included", "m", 0.05, 1.0,
+          **RIGID),
+        F("robot1.tool_mass_kg", "float", 1.5, "robot1.tool = 'rigid': mass with the F/T transducer (0.913 kg at the flange), "
+          "the rest a rod of radius 0.03 m to the tip [est]", "kg", 1.0, 20.0, **RIGID),
+        F("robot1.tool_tip_radius_m", "float", 0.0125, "robot1.tool = 'rigid': radius of the ball at its tip (a ball-transfer unit: "
+          "the spring tool's ball friction) [est]", "m", 0.002, 0.04, rule=RIGID["rule"] + "; below robot1.tool_length_m / 2"),
         F("robot1.sensor_mount_deg", "float", 0.0, "rotation of robot 1's F/T sensor about the flange z axis (scenario cells; the thesis mounts it at 0)", "deg", -180.0, 180.0, **SC),
         F("robot2.tool_length_m", "float", 0.195, "robot 2's rigid tool (its gripper), flange to grip point (scenario cells; 0.195 m: the thesis's gripper, eq. 2.26)", "m", 0.02, 1.0, **SC),
         F("robot2.tool_mass_kg", "float", 2.0, "mass of robot 2's rigid tool with its F/T transducer, centre of mass at 41 % of its length [est] (scenario cells)", "kg", 0.1, 20.0, **SC),
@@ -138,6 +156,10 @@ SCHEMA = Schema(
         F("gains.parallel.kfp", "vec6", PARALLEL_KFP, "parallel K_fP (Table 4.2)", "", **POS),
         F("gains.parallel.kfd", "vec6", PARALLEL_KFD, "parallel K_fD (Table 4.2; damping opposes velocity, corrected eq. 3.14)", "N s/m", **POS),
         F("gains.parallel.kfi", "vec6", PARALLEL_KFI, "parallel K_fI (Table 4.2)", "1/s", **POS),
+        F("gains.impedance.lam", "vec6", IMPEDANCE_LAMBDA, "impedance scheme Lambda (eq. 3.9; scenario cells; default Z3 of Table 4.3)", "kg", 1e-6, 1e6, **SC),
+        F("gains.impedance.k", "vec6", IMPEDANCE_K, "impedance scheme K: the steady force along y is K_y x the "
+          "reference's offset into the surface (scenario cells; Z3)", "N/m", **POS, **SC),
+        F("gains.impedance.b", "vec6", IMPEDANCE_B, "impedance scheme B (scenario cells; Z3)", "N s/m", **POS, **SC),
         F("gains.joint.kp", "vec6", (2500.0, 2500.0, 2500.0, 900.0, 900.0, 900.0), "robot 1 joint computed-torque stiffness for the identification moves", "1/s^2", 0.0, 1e5),
         F("gains.joint.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 1 joint computed-torque damping for the identification moves", "1/s", 0.0, 1e4),
         F("gains.approach.kp", "float", 2000.0, "phase 1 only: stiffness of the free-motion law along the approach axis (y), acceleration units, both schemes (hybrid: replaces K_P y; parallel: K_y = lam_y kp) [our choice, not the thesis's]", "1/s^2", 1.0, 2e4,

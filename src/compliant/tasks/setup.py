@@ -19,6 +19,7 @@ from ..control.compensation import Compensation
 from ..control.computed_torque import JointComputedTorque
 from ..control.gains import per_joint
 from ..control.hybrid import HybridControl
+from ..control.impedance import ImpedanceControl
 from ..control.nullspace import NullSpacePosture
 from ..control.parallel import ParallelControl
 from ..control.safety import SafetyLimits, SafetySupervisor
@@ -122,6 +123,12 @@ def parallel_gains(cfg: dict, force: bool = True) -> dict:
     return out
 
 
+def impedance_gains(cfg: dict) -> dict:
+    """The impedance scheme's target impedance (eq. 3.9): gains.impedance.*."""
+    g = "gains.impedance."
+    return {"Lambda": list(cfg[g + "lam"]), "K": list(cfg[g + "k"]), "B": list(cfg[g + "b"])}
+
+
 def approach_law_gains(cfg: dict) -> dict:
     """The scheme's motion-law gains for phase 1, with `gains.approach.kp` / `kd` on the approach axis.
 
@@ -136,6 +143,8 @@ def approach_law_gains(cfg: dict) -> dict:
         g["kp"][_AX], g["kd"][_AX] = kp, kd
         return g
     g = parallel_gains(cfg, force=False)
+    if cfg["experiment.scheme"] == "impedance":  # the impedance's own Lambda, K, B off the approach axis
+        g.update(impedance_gains(cfg))
     lam = g["Lambda"][_AX]
     g["K"][_AX], g["B"][_AX] = lam * kp, lam * kd
     return g
@@ -173,6 +182,11 @@ def robot1_control(cfg: dict, robot, axis=APPROACH_AXIS, q_home=None) -> Robot1C
         law = HybridControl(robot, approach_law_gains(cfg), **kw())
         contact = HybridControl(robot, hybrid_gains(cfg), **kw())
         S = np.array(cfg["gains.hybrid.selection"], dtype=float)
+    elif cfg["experiment.scheme"] == "impedance":
+        # the approach as parallel's (impedance without its f_e term: motion control), then eq. 3.11
+        law = ParallelControl(robot, approach_law_gains(cfg), **kw())
+        contact = ImpedanceControl(robot, impedance_gains(cfg), **kw())
+        S = np.ones(6)
     else:
         # parallel control without its force loop is impedance without force feedback: motion control
         law = ParallelControl(robot, approach_law_gains(cfg), **kw())
@@ -341,7 +355,7 @@ def tuning_report(cfg: dict) -> dict:
         S = cfg["gains.hybrid.selection"]
         axes = [a for a, s in zip(axes, S) if s > 0]  # the force-controlled axes have no position loop
     else:
-        g = parallel_gains(cfg)
+        g = impedance_gains(cfg) if cfg["experiment.scheme"] == "impedance" else parallel_gains(cfg)
         axes = impedance_axes({"Lambda": g["Lambda"], "B": g["B"], "K": g["K"]}, T, warn=False)
     return {a.axis: {"wn_rad_s": a.wn, "zeta": a.zeta, "zeta_sampled": a.zeta_sampled, "stable": a.stable,
                      "warning": a.warning} for a in axes}
