@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("runtime", ("compliant.runtime",)),
     ("analysis", ("compliant.analysis",)),
     ("tasks", ("compliant.tasks",)),
+    ("studies", ("compliant.studies",)),
     ("bench", ("compliant.bench",)),
     ("app", ("compliant.app",)),
     ("aliases", ("compliant.robots", "compliant.dynamics", "compliant.kinematics", "compliant.cli")),
@@ -30,4 +31,5 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 # Third-party modules a function may import lazily (optional, platform-only or heavy), each
 # such import marked `# noqa: PLC0415 (<why>)` on its line.
-LAZY_OK: frozenset[str] = frozenset({"resource", "tracemalloc", "pinocchio", "matplotlib", "mujoco", "scipy"})
+LAZY_OK: frozenset[str] = frozenset({"resource", "tracemalloc", "pinocchio", "matplotlib", "mujoco", "scipy",
+                                "optuna", "ray"})

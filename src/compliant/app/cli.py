@@ -81,6 +81,49 @@ _PORT = _int_in(0, 65535, " (0: ephemeral)")
 _SEED = _int_in(0, 2**32 - 1)
 
 
+def _study_args(sub) -> None:
+    """`compliant sweep` and `compliant tune` (compliant.studies; app/study_commands.py)."""
+    common = _Parser(add_help=False)
+    common.add_argument("name", help="built-in scenario name (`compliant scenarios`) or a scenario file NAME.toml")
+    common.add_argument("--config", help="TOML file whose keys override the scenario's")
+    common.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one key in every run (as for run)")
+    common.add_argument("--seed", type=_SEED, default=0, help="first seed (default 0): the runs use seeds SEED .. SEED+K-1")
+    common.add_argument("--workers", type=_int_in(1, 512), help="local worker processes (default: one per core)")
+    common.add_argument("--cluster", metavar="ADDRESS", help="run on the Ray cluster at ray://HOST:PORT, HOST:PORT or auto "
+                        "instead of the local pool (pip install 'compliant[cluster]')")
+    common.add_argument("--quiet", action="store_true", help="no progress")
+    sw = sub.add_parser("sweep", parents=[common], help="run the full factorial of configuration keys; metrics table and figures")
+    sw.add_argument("--grid", action="append", default=[], metavar="KEY=SPEC", required=True,
+                    help="a swept key: KEY=START:STOP:STEP (inclusive) or KEY=V1,V2,... (a vector key: V1;V2)")
+    sw.add_argument("--seeds", type=_int_in(1, 100), default=1, metavar="K", help="seeds per combination (default 1)")
+    sw.add_argument("--out", type=_path("folder"), help="output folder (default runs/sweep-<name>-<timestamp>/); new or empty")
+    sw.add_argument("--keep-logs", action="store_true", help="keep every run's folder (log, metrics, figures) under OUT/runs/")
+    tu = sub.add_parser("tune", parents=[common], help="tune a scenario's gains with Optuna; best.toml, figures, report")
+    tu.add_argument("--trials", type=_int_in(1, 100000), default=50, metavar="N", help="trials in all, counting a resumed study's (default 50)")
+    tu.add_argument("--seeds", type=_int_in(1, 100), default=3, metavar="K", help="seeds per trial, scored on their mean (default 3)")
+    tu.add_argument("--eval-seeds", type=_int_in(1, 100), default=3, metavar="E",
+                    help="unseen seeds for the report (default 3: seeds 1000 .. 1000+E-1)")
+    tu.add_argument("--study", metavar="URL", help="the study's database, an SQLAlchemy URL (default sqlite:///OUT/study.db)")
+    tu.add_argument("--objective", choices=("weighted", "pareto"), default="weighted",
+                    help="weighted: w_pos * mean position error [mm] + w_f * mean force error [N]; pareto: both, a Pareto front")
+    tu.add_argument("--weights", type=_weights, default=(1.0, 1.0), metavar="W_POS,W_F", help="the weighted objective's weights (default 1,1)")
+    tu.add_argument("--sampler", choices=("tpe", "cmaes", "nsga2"), default="tpe", help="Optuna sampler (default tpe)")
+    tu.add_argument("--no-prune", action="store_true", help="run every trial to the end (default: the median pruner at half the path)")
+    tu.add_argument("--damping-floor", type=_seconds(False, " (a damping ratio)"), default=0.04,
+                    help="least damping ratio the sampled motion loop must keep (the tuning aid; default 0.04)")
+    tu.add_argument("--out", type=_path("folder"), help="output folder (default runs/tune-<name>/); new, empty, or this tuning's to resume it")
+
+
+def _weights(text: str) -> tuple[float, float]:
+    try:
+        w = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        w = ()
+    if len(w) != 2 or not all(math.isfinite(x) and x >= 0 for x in w) or not sum(w) > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; valid: two numbers >= 0, not both 0, e.g. 1,1")
+    return w
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="compliant", description="Compliance control of collaborating robots (thesis experiments in a simulated cell).")
     sub = p.add_subparsers(dest="cmd", metavar="COMMAND", parser_class=_Parser)
@@ -130,6 +173,7 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("--format", required=True, choices=("csv", "mat"))
     exp.add_argument("--out", metavar="FILE", type=_path("file"), help="output file (default <run_dir>/log.csv or log.mat; its folder must exist); "
                      "csv also writes <FILE stem>.units.json")
+    _study_args(sub)
     sub.add_parser("config-reference", help="print the configuration reference (Markdown, generated from the schema)")
     bench = sub.add_parser("bench", help="speed and memory figures beside their floors (Pinocchio, mj_step) and targets")
     bench.add_argument("--quick", action="store_true", help="about a minute instead of about five")

@@ -18,7 +18,7 @@ from ..tasks.schema import reference
 from ..tasks.setup import cell_config, check_scenario
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
-from . import serve_cell
+from . import serve_cell, study_commands
 from .outdirs import check_compare_dir, check_export_out, check_out_dir, check_out_file, make_out_dir
 
 
@@ -129,6 +129,8 @@ COMMANDS = {
     "compare": cmd_compare,
     "export": cmd_export,
     "bench": cmd_bench,
+    "sweep": study_commands.cmd_sweep,
+    "tune": study_commands.cmd_tune,
 }
 
 

@@ -157,11 +157,15 @@ def run_line(name: str, metrics: dict) -> str:
 class Experiment:
     """One run: the cell, both robots' controllers, estimators, phases and the log."""
 
-    def __init__(self, cfg: dict, out_dir: Path, plant: Plant | None = None, *, monitor=None, clock=None):
+    def __init__(self, cfg: dict, out_dir: Path, plant: Plant | None = None, *, monitor=None, clock=None, watch=None):
         """`plant`: any `plant.Plant` (None: the in-process cell of `cfg`); `monitor`: a check of each
         reading before the supervisor (`plant.faulty.LinkMonitor`), None for none; `clock`: the safety
-        watchdog's clock (None: the plant's reading times), both chosen by the caller (`tasks.plant_rig`)."""
+        watchdog's clock (None: the plant's reading times), both chosen by the caller (`tasks.plant_rig`).
+        `watch(ex, t, phase, e_pos, e_f)`: called with each logged row's errors (None: not called); it
+        only reads them, and returning True ends the task there (a tuning's pruned trial, `studies`)."""
         self.cfg = cfg
+        self.watch = watch
+        self.stopped_at = None  # t at which `watch` ended the run
         self.seed = int(cfg.get("seed", 0))
         self.T = cfg["control.period_s"]  # the control period [s] (model terms are `terms`, never T)
         # the plant: the in-process cell, or another `plant.Plant` (tasks.plant_rig: networked, faulty)
@@ -355,10 +359,13 @@ class Experiment:
         f_true = np.zeros(6)
         np.negative(f_contact, out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3], "XYZ", check=False)) if X_WP is not None else (_NAN3, _NAN3)
+        e_f = self._force_error(R_WC, f_ref)
         self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
             t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, terms.p, eul_ref, eul, self.f_e, f_true,
-            f_ref, e_pos, self._force_error(R_WC, f_ref), _NAN1 if reading.q2 is None else reading.q2, plate_p, plate_eul, self.safety.code,
+            f_ref, e_pos, e_f, _NAN1 if reading.q2 is None else reading.q2, plate_p, plate_eul, self.safety.code,
         ))
+        if self.watch is not None and self.stopped_at is None and self.watch(self, t, phase, e_pos, e_f):
+            self.stopped_at = t
 
     def _force_error(self, R_WC, f_ref) -> float:
         """Force error along the force axis y_C (the thesis: f_e_y - f_ref_y)."""
@@ -422,6 +429,8 @@ class Experiment:
             elif tr.phase == Phase.DONE:
                 self.completed = True
                 break
+            elif self.stopped_at is not None:  # `watch` asked to stop: not completed, no trip
+                break
         return t
 
     # ------------------------------------------------------------------ the whole run
@@ -470,6 +479,8 @@ class Experiment:
             metrics["contact_at_s"] = float(self.phases.t_switch)
         metrics["tuning"] = setup.tuning_report(cfg)
         metrics["task_changes"] = task_changes(cfg)
+        if self.stopped_at is not None:
+            metrics["stopped_at_s"] = float(self.stopped_at)
         self.log_data = log
         return metrics
 
@@ -486,7 +497,7 @@ def _identification_json(ex: Experiment) -> dict:
 
 
 def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=None, faults=(), label: str | None = None,
-                   run_of: tuple[int, int] | None = None, key_file=None) -> RunResult:
+                   run_of: tuple[int, int] | None = None, key_file=None, watch=None, figures: bool = True) -> RunResult:
     """Run `cfg` and write everything into `out_dir`.
 
     `progress`: a bar on stderr while it is a terminal and one final line either way (`Progress`),
@@ -498,7 +509,8 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     the cell in that process, over the robot link keyed by `key_file` (None:
     `runtime.robot_link.default_key_path()`); `faults` are `--fault` specs (plant.faults),
     injected in either case (tasks.plant_rig). Bad options raise ConfigError
-    before anything is written.
+    before anything is written. `watch`: see `Experiment` (in process only); `figures=False`: no
+    figures (a sweep's or a tuning's many runs).
     """
     rig = None
     if plant is not None or ft is not None or faults:
@@ -513,7 +525,7 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     progress = Progress(setup.expected_duration_s(cfg), progress, label, of=run_of)
     try:
         if rig is None:
-            ex = Experiment(cfg, out_dir)
+            ex = Experiment(cfg, out_dir, watch=watch)
             metrics = ex.run(progress)
         else:
             ex = Experiment(cfg, out_dir, plant=rig.build(), monitor=rig.monitor, clock=rig.clock)
@@ -526,7 +538,7 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     from ..analysis.figures import plot_run  # noqa: PLC0415 (heavy: matplotlib, only when a run is plotted)
 
     trip = next((e for e in metrics["safety_events"] if e["trip"]), None)
-    if len(ex.log_data["t"]):  # the overview always, the phase-3 plots once the circle began; a trip marked
+    if figures and len(ex.log_data["t"]):  # the overview always, the phase-3 plots once the circle began; a trip marked
         plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"],
                  trip=None if trip is None else (trip["t"], trip["reason"]))
     progress.done(run_line(label, metrics))

@@ -1,0 +1,183 @@
+"""Where a study's jobs run: a local pool of worker processes, or a Ray cluster. The same jobs give the same rows.
+
+Both take a job (`jobs.run_job`'s dict) under a key, run it somewhere and hand back `(key, rows)` as
+jobs finish (`wait`). Neither schedules anything itself: the local pool is the standard library's
+`ProcessPoolExecutor` (spawned processes), the cluster is Ray's task scheduler (`ray.remote`, with
+Ray's own retry: a worker that dies loses only its job, retried once by Ray, then recorded as failed).
+
+Pruning questions (`jobs.RunningErrors`) come back to the driver on a queue of the engine's own
+(`multiprocessing.Manager().Queue()`, `ray.util.queue.Queue`); `serve` answers them with the
+driver's decision, so the study itself never leaves the driver.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import queue as queue_mod
+
+from ..errors import ConfigError
+from .jobs import run_job
+
+REPLY_TIMEOUT_S = 300.0  # a worker whose question the driver has not answered by then runs on (not pruned)
+
+
+class Reporter:
+    """A worker's end of the pruning queues: `ask(step, value)` -> the driver's answer (True: stop)."""
+
+    def __init__(self, key, questions, answers):
+        self.key, self.questions, self.answers = key, questions, answers
+
+    def ask(self, step: int, value: float) -> bool:
+        self.questions.put((self.key, step, float(value)))
+        try:
+            return bool(self.answers.get(timeout=REPLY_TIMEOUT_S))
+        except Exception:  # the engine's own Empty (queue.Empty, ray.util.queue.Empty): no answer, run on
+            return False
+
+
+def _failed(job: dict, why: str) -> list[dict]:
+    return [{"seed": s, "completed": False, "pruned": False, "error": why} for s in job["seeds"]]
+
+
+def default_workers() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+class LocalPool:
+    """`workers` spawned processes on this machine (the default engine)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        self._mgr = None
+        self._futs: dict = {}
+        self._answers: dict = {}
+        self.questions = None
+
+    def _queue(self):
+        if self._mgr is None:
+            self._mgr = mp.get_context("spawn").Manager()
+            self.questions = self._mgr.Queue()
+        return self._mgr.Queue()
+
+    def submit(self, key, job: dict, pruning: bool = False) -> None:
+        rep = None
+        if pruning:
+            self._answers[key] = self._queue()
+            rep = Reporter(key, self.questions, self._answers[key])
+        self._futs[self._ex.submit(run_job, job, rep)] = (key, job)
+
+    @property
+    def pending(self) -> int:
+        return len(self._futs)
+
+    def wait(self, timeout: float) -> list[tuple]:
+        done, _ = cf.wait(list(self._futs), timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        out = []
+        for f in done:
+            key, job = self._futs.pop(f)
+            self._answers.pop(key, None)
+            try:
+                out.append((key, f.result()))
+            except Exception as e:  # a worker process that died (BrokenProcessPool): the job failed
+                out.append((key, _failed(job, f"{type(e).__name__}: {e}")))
+        return out
+
+    def serve(self, decide) -> None:
+        """Answer every pruning question waiting: decide(key, step, value) -> bool."""
+        if self.questions is None:
+            return
+        while True:
+            try:
+                key, step, value = self.questions.get_nowait()
+            except queue_mod.Empty:
+                return
+            if key in self._answers:
+                self._answers[key].put(bool(decide(key, step, value)))
+
+    def close(self) -> None:
+        self._ex.shutdown(wait=True, cancel_futures=True)
+        if self._mgr is not None:
+            self._mgr.shutdown()
+
+
+INSTALL_HINT = "--cluster needs Ray: pip install 'compliant[cluster]' (or pip install 'ray[client]')"
+
+
+def ray_module():
+    """The `ray` module, or ConfigError saying in one line what to install."""
+    try:
+        import ray  # noqa: PLC0415 (optional: the cluster extra)
+    except ImportError:
+        raise ConfigError(INSTALL_HINT) from None
+    return ray
+
+
+class RayPool:
+    """The jobs as Ray tasks on the cluster at `address` (ray://HOST:PORT, HOST:PORT of its GCS, or auto)."""
+
+    def __init__(self, address: str):
+        ray = self.ray = ray_module()
+        try:
+            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False, logging_level="ERROR")
+        except Exception as e:
+            raise ConfigError(f"--cluster {address!r}: cannot connect ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+                              "valid: the address of a running Ray cluster (ray://HOST:PORT, HOST:PORT, or auto)") from None
+        # max_retries: Ray re-runs a task whose worker died, once; an exception raised by the job itself is its row
+        self._remote = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(run_job)
+        self.workers = int(ray.cluster_resources().get("CPU", 1))
+        self._refs: dict = {}
+        self._answers: dict = {}
+        self.questions = None
+
+    def submit(self, key, job: dict, pruning: bool = False) -> None:
+        rep = None
+        if pruning:
+            from ray.util.queue import Queue  # noqa: PLC0415 (optional, as above)
+
+            if self.questions is None:
+                self.questions = Queue()
+            self._answers[key] = Queue()
+            rep = Reporter(key, self.questions, self._answers[key])
+        self._refs[self._remote.remote(job, rep)] = (key, job)
+
+    @property
+    def pending(self) -> int:
+        return len(self._refs)
+
+    def wait(self, timeout: float) -> list[tuple]:
+        if not self._refs:
+            return []
+        done, _ = self.ray.wait(list(self._refs), num_returns=1, timeout=timeout)
+        out = []
+        for ref in done:
+            key, job = self._refs.pop(ref)
+            q = self._answers.pop(key, None)
+            if q is not None:
+                q.shutdown()
+            try:
+                out.append((key, self.ray.get(ref)))
+            except Exception as e:  # the worker died twice (Ray retried once), or the task could not run
+                out.append((key, _failed(job, f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")))
+        return out
+
+    def serve(self, decide) -> None:
+        if self.questions is None:
+            return
+        while not self.questions.empty():
+            key, step, value = self.questions.get(block=False)
+            if key in self._answers:
+                self._answers[key].put(bool(decide(key, step, value)))
+
+    def close(self) -> None:
+        if self.questions is not None:
+            self.questions.shutdown()
+        self.ray.shutdown()
+
+
+def make_pool(workers: int | None, cluster: str | None):
+    if cluster is not None:
+        return RayPool(cluster)
+    return LocalPool(workers or default_workers())
