@@ -79,6 +79,17 @@ def test_cluster_without_ray_says_what_to_install(tmp_path, capsys, monkeypatch)
     assert not out.exists()
 
 
+@pytest.mark.parametrize("address, message", [("127.0.0.1:1", "nothing answers there"), ("localhost", "is invalid"),
+                                              ("ray://127.0.0.1:x", "is invalid")])
+def test_a_cluster_address_where_nothing_answers_fails_fast(tmp_path, capsys, address, message):
+    pytest.importorskip("ray")
+    out = tmp_path / "out"
+    assert main(["sweep", "task1-parallel", "--grid", "task.force_n=20", "--cluster", address, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
 def test_watch_hook_reads_without_changing_the_run_and_can_stop_it(tmp_path):
     cfg = load_config("task1-hybrid", None, TINY, 0)
     plain = run_experiment(cfg, tmp_path / "plain", progress=False, figures=False).metrics

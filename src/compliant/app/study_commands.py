@@ -9,7 +9,7 @@ from ..errors import ConfigError
 from ..studies import sweep as sweep_mod
 from ..studies import tune as tune_mod
 from ..studies.evaluate import evaluate, write_report
-from ..studies.pool import make_pool, ray_module
+from ..studies.pool import check_reachable, make_pool, ray_module
 from ..tasks.experiments import resolve
 from .outdirs import check_out_dir
 
@@ -42,6 +42,7 @@ def cmd_sweep(args) -> int:
     check_out_dir(out)
     if args.cluster is not None:
         ray_module()
+        check_reachable(args.cluster)
     pool = make_pool(args.workers, args.cluster)
     try:
         res = sweep_mod.run_sweep(name, args.config, args.set, args.grid, seeds, pool, out, args.keep_logs, not args.quiet)
@@ -63,6 +64,7 @@ def cmd_tune(args) -> int:
                              prune=not args.no_prune, damping_floor=args.damping_floor, eval_seeds=evals)
     if args.cluster is not None:
         ray_module()
+        check_reachable(args.cluster)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     pool = make_pool(args.workers, args.cluster)

@@ -16,6 +16,7 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import socket
 
 from ..errors import ConfigError
 from .jobs import run_job
@@ -115,11 +116,32 @@ def ray_module():
     return ray
 
 
+CONNECT_TIMEOUT_S = 5.0
+
+
+def check_reachable(address: str) -> None:
+    """ConfigError unless `address` (ray://HOST:PORT or HOST:PORT; `auto` is Ray's to find) accepts a TCP
+    connection within CONNECT_TIMEOUT_S: `ray.init` itself retries an absent cluster for minutes."""
+    if address == "auto":
+        return
+    hostport = address[len("ray://"):] if address.startswith("ray://") else address
+    host, sep, port = hostport.rpartition(":")
+    valid = "valid: ray://HOST:PORT, HOST:PORT (a cluster's GCS address) or auto"
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"--cluster {address!r} is invalid; {valid}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise ConfigError(f"--cluster {address!r}: nothing answers there ({e.strerror or e}); {valid}, of a running "
+                          "Ray cluster (ray start --head)") from None
+
+
 class RayPool:
     """The jobs as Ray tasks on the cluster at `address` (ray://HOST:PORT, HOST:PORT of its GCS, or auto)."""
 
     def __init__(self, address: str):
         ray = self.ray = ray_module()
+        check_reachable(address)
         try:
             ray.init(address=address, ignore_reinit_error=True, log_to_driver=False, logging_level="ERROR")
         except Exception as e:
