@@ -108,7 +108,7 @@ def _study_args(sub) -> None:
                     help="weighted: w_pos * mean position error [mm] + w_f * mean force error [N]; pareto: both, a Pareto front")
     tu.add_argument("--weights", type=_weights, default=(1.0, 1.0), metavar="W_POS,W_F", help="the weighted objective's weights (default 1,1)")
     tu.add_argument("--sampler", choices=("tpe", "cmaes", "nsga2"), default="tpe", help="Optuna sampler (default tpe)")
-    tu.add_argument("--no-prune", action="store_true", help="run every trial to the end (default: the median pruner at half the path)")
+    tu.add_argument("--no-prune", action="store_true", help="run every trial to the end (default: a run in the worst quarter at half the path stops there)")
     tu.add_argument("--damping-floor", type=_seconds(False, " (a damping ratio)"), default=0.04,
                     help="least damping ratio the sampled motion loop must keep (the tuning aid; default 0.04)")
     tu.add_argument("--out", type=_path("folder"), help="output folder (default runs/tune-<name>/); new, empty, or this tuning's to resume it")

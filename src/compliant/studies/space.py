@@ -76,5 +76,5 @@ def as_sets(gains: dict[str, list[float]]) -> list[str]:
 
 
 def min_sampled_damping(cfg: dict) -> float:
-    """The smallest damping ratio the sampled motion loop keeps over its axes (`setup.tuning_report`)."""
+    """The smallest damping ratio the sampled motion loop keeps over its axes (`setup.tuning_report`); -1 if unstable."""
     return min(a["zeta_sampled"] if a["stable"] else -1.0 for a in tuning_report(cfg).values())

@@ -98,7 +98,9 @@ class Tuning:
     def open_study(self):
         optuna = self.optuna
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        pruner = optuna.pruners.MedianPruner(n_startup_trials=4) if self.prune else optuna.pruners.NopPruner()
+        # "hopeless": in the worst quarter of the trials that reached half the path (at least 4 of them)
+        pruner = (optuna.pruners.PercentilePruner(75.0, n_startup_trials=4, n_min_trials=4) if self.prune
+                  else optuna.pruners.NopPruner())
         kw = {"directions": ["minimize", "minimize"]} if self.pareto else {"direction": "minimize"}
         try:
             study = optuna.create_study(study_name=f"tune-{Path(self.name).stem}-{self.objective}", storage=self.study_url,
@@ -199,8 +201,9 @@ class Tuning:
                 gap = self.damping_floor - min_sampled_damping(cfg)
                 if gap > 0:  # infeasible before it runs: the tuning aid's sampled damping is below the floor
                     _, how = self._tell(study, trial, [{"seed": s, "completed": False} for s in self.seeds], gap)
-                    prog.step(f"#{trial.number} not run: sampled damping {self.damping_floor - gap:.3f} below the floor "
-                              f"{self.damping_floor:g} (infeasible)", best_text())
+                    zs = self.damping_floor - gap
+                    prog.step(f"#{trial.number} not run: " + (f"sampled damping {zs:.3f} below the floor {self.damping_floor:g}"
+                              if zs >= 0 else "the sampled motion loop is unstable") + " (infeasible)", best_text())
                     continue
                 in_flight[trial.number] = (trial, gap)
                 pool.submit(trial.number, self.job(factors, self.seeds, trial.number), pruning=self.prune)
