@@ -2,7 +2,7 @@
 
 Both take a job (`jobs.run_job`'s dict) under a key, run it somewhere and hand back `(key, rows)` as
 jobs finish (`wait`). Neither schedules anything itself: the local pool is the standard library's
-`ProcessPoolExecutor` (spawned processes), the cluster is Ray's task scheduler (`ray.remote`, with
+`ProcessPoolExecutor` (forked processes), the cluster is Ray's task scheduler (`ray.remote`, with
 Ray's own retry: a worker that dies loses only its job, retried once by Ray, then recorded as failed).
 
 Pruning questions (`jobs.RunningErrors`) come back to the driver on a queue of the engine's own
@@ -46,12 +46,19 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+def _context():
+    """fork where there is one (POSIX): the workers start with the driver's imports (the simulation's
+    take seconds per process) and share its pages; spawn elsewhere. The executor starts every worker
+    before its own thread (CPython does so for fork), and a run's threads live only inside a worker."""
+    return mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+
+
 class LocalPool:
-    """`workers` spawned processes on this machine (the default engine)."""
+    """`workers` processes on this machine (the default engine)."""
 
     def __init__(self, workers: int):
         self.workers = workers
-        self._ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        self._ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context())
         self._mgr = None
         self._futs: dict = {}
         self._answers: dict = {}
@@ -59,7 +66,7 @@ class LocalPool:
 
     def _queue(self):
         if self._mgr is None:
-            self._mgr = mp.get_context("spawn").Manager()
+            self._mgr = _context().Manager()
             self.questions = self._mgr.Queue()
         return self._mgr.Queue()
 
