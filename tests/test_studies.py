@@ -90,6 +90,36 @@ def test_a_cluster_address_where_nothing_answers_fails_fast(tmp_path, capsys, ad
     assert not out.exists()
 
 
+def _dies_first(job, report=None):
+    """A job whose worker dies (os._exit) on its first attempts, counted in job["dir"]."""
+    from pathlib import Path
+
+    marks = Path(job["dir"]) / f"{job['seeds'][0]}-{os.getpid()}"
+    marks.touch()
+    tries = len(list(Path(job["dir"]).glob(f"{job['seeds'][0]}-*")))
+    if tries <= job["deaths"]:
+        os._exit(1)
+    return [{"seed": job["seeds"][0], "completed": True, "tries": tries}]
+
+
+@pytest.mark.parametrize("deaths, completed", [(1, True), (2, False)])
+def test_a_local_worker_that_dies_loses_its_job_retried_once(tmp_path, deaths, completed):
+    from compliant.studies.pool import LocalPool
+
+    pool = LocalPool(1, fn=_dies_first)
+    try:
+        pool.submit("a", {"dir": str(tmp_path), "seeds": [7], "deaths": deaths})
+        got = []
+        while pool.pending:
+            got += pool.wait(1.0)
+    finally:
+        pool.close()
+    assert [k for k, _ in got] == ["a"]
+    assert got[0][1][0]["completed"] is completed
+    if not completed:
+        assert "worker died twice" in got[0][1][0]["error"]
+
+
 def test_watch_hook_reads_without_changing_the_run_and_can_stop_it(tmp_path):
     cfg = load_config("task1-hybrid", None, TINY, 0)
     plain = run_experiment(cfg, tmp_path / "plain", progress=False, figures=False).metrics

@@ -54,14 +54,20 @@ def _context():
 
 
 class LocalPool:
-    """`workers` processes on this machine (the default engine)."""
+    """`workers` processes on this machine (the default engine).
 
-    def __init__(self, workers: int):
-        self.workers = workers
+    A worker that dies (a crash in native code, the OOM killer) breaks the standard library's pool
+    and every job in it: the pool is then replaced and each of those jobs retried once; a job whose
+    worker dies twice is recorded as failed (as Ray's `max_retries=1` does on the cluster).
+    `fn` is the job function (`jobs.run_job`; a test passes one that crashes)."""
+
+    def __init__(self, workers: int, fn=run_job):
+        self.workers, self._fn = workers, fn
         self._ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=_context())
         self._mgr = None
         self._futs: dict = {}
         self._answers: dict = {}
+        self._tries: dict = {}
         self.questions = None
 
     def _queue(self):
@@ -75,7 +81,20 @@ class LocalPool:
         if pruning:
             self._answers[key] = self._queue()
             rep = Reporter(key, self.questions, self._answers[key])
-        self._futs[self._ex.submit(run_job, job, rep)] = (key, job)
+        self._tries[key] = 1
+        self._submit(key, job, rep)
+
+    def _submit(self, key, job, rep) -> None:
+        try:
+            f = self._ex.submit(self._fn, job, rep)
+        except cf.process.BrokenProcessPool:
+            self._renew()
+            f = self._ex.submit(self._fn, job, rep)
+        self._futs[f] = (key, job, rep)
+
+    def _renew(self) -> None:
+        self._ex.shutdown(wait=False, cancel_futures=True)
+        self._ex = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
 
     @property
     def pending(self) -> int:
@@ -83,14 +102,24 @@ class LocalPool:
 
     def wait(self, timeout: float) -> list[tuple]:
         done, _ = cf.wait(list(self._futs), timeout=timeout, return_when=cf.FIRST_COMPLETED)
-        out = []
+        out, again = [], []
         for f in done:
-            key, job = self._futs.pop(f)
-            self._answers.pop(key, None)
+            key, job, rep = self._futs.pop(f)
             try:
                 out.append((key, f.result()))
-            except Exception as e:  # a worker process that died (BrokenProcessPool): the job failed
+            except cf.process.BrokenProcessPool as e:  # a worker died: this job's, or another's in the pool
+                if self._tries[key] < 2:
+                    again.append((key, job, rep))
+                    continue
+                out.append((key, _failed(job, f"worker died twice ({type(e).__name__})")))
+            except Exception as e:  # the job could not be sent or its result not read back
                 out.append((key, _failed(job, f"{type(e).__name__}: {e}")))
+            self._answers.pop(key, None)
+        if again:
+            self._renew()
+            for key, job, rep in again:
+                self._tries[key] += 1
+                self._submit(key, job, rep)
         return out
 
     def serve(self, decide) -> None:
