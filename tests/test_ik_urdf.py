@@ -129,6 +129,31 @@ def test_turned_frames_and_flipped_axes_random_poses(tmp_path, flip):
         assert min(np.max(np.abs(wrap(s - q))) for s in sols) < 1e-7  # q itself, up to 2 pi (q4, q6 span 540 deg)
 
 
+@pytest.mark.parametrize("flip", [(), (1,), (2,), (3,), (4,), (5,), (6,), (4, 6), (1, 5)])
+def test_flags_are_read_in_the_arms_own_joints(tmp_path, flip):
+    """The same configuration of the RX160 as a DH arm and as a URDF arm with frames turned and axes reversed
+    (q_urdf = -q_dh on a reversed joint) carries the DH arm's flags, whichever table dh_axes found (a reversed
+    axis 1 or 4 and 6 come out as pi offsets elsewhere): shoulder always, elbow unless joint 3 is reversed and
+    wrist unless joint 5 is (its own q3 - q3* or q5 - q5* changes sign with it)."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(dh_urdf(dh_table(0.625), np.random.default_rng(5), flip))
+    dh, arm = rx160(X_WB=_base()), robot_from_urdf(path, "base_link", "link_6", X_WB=_base(), visuals=False)
+    sg = np.array([-1.0 if i + 1 in flip else 1.0 for i in range(6)])
+    other = {ik.Elbow.POSITIVE: ik.Elbow.NEGATIVE, ik.Elbow.NEGATIVE: ik.Elbow.POSITIVE,
+             ik.Wrist.POSITIVE: ik.Wrist.NEGATIVE, ik.Wrist.NEGATIVE: ik.Wrist.POSITIVE}
+    wrap = lambda a: np.remainder(a + np.pi, 2 * np.pi) - np.pi  # noqa: E731
+    rng = np.random.default_rng(1)
+    for q in rng.uniform(dh.limits.lower * 0.8, dh.limits.upper * 0.8, size=(10, 6)):
+        A = dh.ikine_all(dh.fkine(q), include_flags=True, limits=False)
+        B = arm.ikine_all(arm.fkine(sg * q), include_flags=True, limits=False)
+        assert len(A) == len(B) >= 4
+        for qa, fa in A:
+            fb = next(f for qb, f in B if np.max(np.abs(wrap(qa - sg * qb))) < 1e-7)
+            assert fb.shoulder == fa.shoulder
+            assert fb.elbow == (other[fa.elbow] if 3 in flip else fa.elbow), (q, qa)
+            assert fb.wrist == (other[fa.wrist] if 5 in flip else fa.wrist), (q, qa)
+
+
 def test_a_forearm_offset_or_an_offset_wrist_keeps_the_numeric_ik(tmp_path):
     rng = np.random.default_rng(7)
     for i, row, words in ((3, DHRow(0.05, np.pi / 2, 0.625, 0.0), "row 4"), (4, DHRow(0.0, -np.pi / 2, 0.04, 0.0), "no spherical wrist")):

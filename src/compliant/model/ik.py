@@ -31,12 +31,19 @@ Solution branches and flags (`IKFlags`):
 - shoulder: FRONT when the wrist centre lies on the +x side of frame 1
   (q1 faces it), BACK for the other one (q1 + pi); SINGULAR when the wrist
   centre is on the axis of joint 1 (q1 is then free: q_near[0] or 0).
-- elbow: POSITIVE / NEGATIVE is the sign of the elbow angle
-  beta = theta3 - pi/2 (= q3 on the RX160: 0 with the forearm in line with
-  the upper arm); SINGULAR when the arm is stretched (both branches coincide).
-- wrist: POSITIVE / NEGATIVE is the sign of sin(theta5) (= sign of q5 on the
-  RX160); the flip is (q4 + pi, -q5, q6 + pi). SINGULAR at sin(theta5) = 0:
-  q4 is then set to q_near[3] (or 0) and q6 carries the rest.
+- elbow: POSITIVE / NEGATIVE is the sign of sin(q3 - q3*), q3* the q3 of
+  the stretched arm (forearm in line with the upper arm; q3* = 0 on the
+  RX160); SINGULAR when the arm is stretched (both branches coincide).
+- wrist: POSITIVE / NEGATIVE is the sign of sin(q5 - q5*), q5* the q5 of the
+  wrist singularity taken in (-pi/2, pi/2] (q5* = 0 on the RX160); the flip
+  is (q4 + pi, -q5, q6 + pi). SINGULAR at the singularity: q4 is then set to
+  q_near[3] (or 0) and q6 carries the rest.
+
+Both are read in the arm's own joint coordinates, so a URDF arm's flags do
+not depend on which equivalent table `dh_axes` found (a reversed axis is
+often absorbed as a pi offset elsewhere): they match the DH arm's for the
+same configuration where the joint senses agree. A joint reversed in the
+URDF (3 or 5) reverses its own flag, as it reverses its q.
 
 2 pi shifts: joints whose range is wider than 2 pi (q4, q6 of the RX160,
 +-270 deg) have several valid representatives. `ikine_all` returns one
@@ -242,8 +249,9 @@ def flange_in_frame0(robot, X, frame: str = "tip") -> tuple[np.ndarray, np.ndarr
     return R_W0.T @ R, R_W0.T @ (p - p_W0)
 
 
-def _wrist(R36, th4_free: float):
-    """The two (or, singular, one) wrist solutions (theta4, theta5, theta6, flag) of R_36.
+def _wrist(R36, th4_free: float, sense: float = 1.0):
+    """The two (or, singular, one) wrist solutions (theta4, theta5, theta6, flag) of R_36, the POSITIVE one
+    first: the flag is the sign of sense * sin(theta5) (`_senses`).
 
     R_36 = RotX(pi/2) Rz(t4) RotX(-pi/2) Rz(t5) RotX(pi/2) Rz(t6)
          = Ry(-t4) Rz(t5) Ry(-t6) RotX(pi/2).
@@ -255,8 +263,9 @@ def _wrist(R36, th4_free: float):
     if math.hypot(r02, r22) < DEGENERATE_TOL:
         cands = ((th4_free, Wrist.SINGULAR),)
     else:
-        t4 = math.atan2(r22, r02)
-        cands = ((t4, Wrist.POSITIVE), (t4 + math.pi if t4 <= 0 else t4 - math.pi, Wrist.NEGATIVE))
+        t4 = math.atan2(r22, r02)  # sin(theta5) > 0; the other branch has theta4 + pi, sin(theta5) < 0
+        t4f = t4 + math.pi if t4 <= 0 else t4 - math.pi
+        cands = ((t4, Wrist.POSITIVE), (t4f, Wrist.NEGATIVE)) if sense > 0 else ((t4f, Wrist.POSITIVE), (t4, Wrist.NEGATIVE))
     out = []
     for t4, flag in cands:
         c4, s4 = math.cos(t4), math.sin(t4)
@@ -268,10 +277,21 @@ def _wrist(R36, th4_free: float):
     return out
 
 
+def _senses(g: WristArmGeometry) -> tuple[float, float]:
+    """(elbow, wrist) signs turning the table's sin(theta3 - pi/2), sin(theta5) into the arm's own q3 - q3*,
+    q5 - q5* (module docstring): +1, +1 for a DH arm. With theta_i = s_i q_i + offset_i, q3 - q3* =
+    s3 (theta3 - pi/2); q5* is -s5 offset5 shifted by k pi into (-pi/2, pi/2], q5 - q5* = s5 theta5 - k pi."""
+    if g.signs is None:
+        return 1.0, 1.0
+    s3, s5 = float(g.signs[2]), float(g.signs[4])
+    k = round(-s5 * float(g.offsets[4]) / math.pi)
+    return s3, s5 * (-1.0 if k % 2 else 1.0)
+
+
 def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarray, list]:
     """Every closed-form branch before range handling: (Q (m, 6) [rad], [IKFlags] * m).
 
-    theta_i come out of atan2 in (-pi, pi] (q_i = theta_i - offset_i).
+    theta_i come out of atan2 in (-pi, pi] (q_i = s_i (theta_i - offset_i)).
     UnreachableError when the wrist centre is outside the arm's reach.
     """
     g = geometry(robot)
@@ -281,6 +301,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
     off = g.offsets
     sg = np.ones(6) if g.signs is None else g.signs
     qn = None if q_near is None else vec(q_near, 6, "q_near")
+    e_sense, w_sense = _senses(g)
 
     # q1: (px, py) = Rz(t1) (x, s): x = +-sqrt(rho^2 - s^2) is the in-plane distance to axis 1
     rho2 = px * px + py * py
@@ -316,7 +337,8 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
         if math.sqrt(1.0 - k * k) < DEGENERATE_TOL:
             elbows = ((beta, Elbow.SINGULAR),)
         else:
-            elbows = ((beta, Elbow.POSITIVE), (-beta, Elbow.NEGATIVE))
+            be = beta if e_sense > 0 else -beta
+            elbows = ((be, Elbow.POSITIVE), (-be, Elbow.NEGATIVE))
         c1, s1 = math.cos(t1), math.sin(t1)
         # columns j of R_06 seen along (c1, s1, 0), (-s1, c1, 0), z of frame 0
         w = [c1 * R[0][j] + s1 * R[1][j] for j in range(3)]
@@ -332,7 +354,7 @@ def solve_branches(robot, X, frame: str = "tip", q_near=None) -> tuple[np.ndarra
                 [-s * w[j] - c * z[j] for j in range(3)],
                 v,
             )
-            for t4, t5, t6, wflag in _wrist(R36, th4_free):
+            for t4, t5, t6, wflag in _wrist(R36, th4_free, w_sense):
                 Q.append((t1, t2, t3, t4, t5, t6))
                 flags.append(_FLAGS[sflag, eflag, wflag])
     if not Q:
