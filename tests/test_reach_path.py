@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from compliant.errors import UnreachableError
-from compliant.model import reach_check, reach_check_path, rx160
+from compliant.model import ik, reach_check, reach_check_path, rx160
 from compliant.model.dh import JointLimits
+from compliant.model.ik import IKFlags, Wrist
 from compliant.sim.geometry import R_WE1, rot_z, transform
 from compliant.tasks import scenario_cell, setup
 from compliant.tasks.experiments import load_config
@@ -82,20 +83,22 @@ def test_an_ik_that_changes_branch_is_refused(monkeypatch):
     Xs = _line(robot, q0, (0.0, 0.1, 0.0), 11)
     real = robot.ikine
 
-    def flipping(X, q_near=None, **kw):  # the wrist-flipped branch for the points past y0 + 4.2 cm
-        q = real(X, q_near=q0, **kw)
+    def flipping(X, q_near=None, include_flags=False, **kw):  # the wrist-flipped branch past y0 + 4.2 cm
+        q, f = real(X, q_near=q0, include_flags=True, **kw)
         if X[1, 3] > Xs[0][1, 3] + 0.042:
             q[3] += -math.pi if q[3] > 0 else math.pi
             q[4] = -q[4]
             q[5] += -math.pi if q[5] > 0 else math.pi
-        return q
+            f = IKFlags(f.shoulder, f.elbow, Wrist.NEGATIVE if f.wrist == Wrist.POSITIVE else Wrist.POSITIVE)
+        return (q, f) if include_flags else q
 
     monkeypatch.setattr(robot, "ikine", flipping)
     reach_check(robot, Xs, None, q0)  # point by point it is fine: every solution reaches its pose
     with pytest.raises(UnreachableError) as e:
         reach_check_path(robot, lambda t: Xs[int(round(t))], np.arange(11.0), lambda t: f"p{t:g}", q0)
     msg = str(e.value)
-    assert "\n" not in msg and re.search(r"between 'p4[.\d]*' and 'p[45][.\d]*' joint 4 \(joint4\) jumps 18\d\.\d deg", msg), msg
+    assert "\n" not in msg and re.search(r"between 'p4[.\d]*' and 'p[45][.\d]*' joint 4 \(joint4\) jumps 18\d\.\d deg .* and the IK "
+                                  r"branch changes \(front/positive/positive -> front/positive/negative\)", msg), msg
 
 
 @needs_example_robots
@@ -134,3 +137,44 @@ def test_a_short_excursion_between_the_old_24_samples_is_refused():
     assert "\n" not in msg and "within 2 deg of a joint limit: joint 5" in msg
     t = float(msg.split("t = ")[1].split(" s")[0])
     assert traj._t0[1] < t < traj.duration  # a point of the detour
+
+
+def _swing(q4, q6):
+    """RX160 pose at t in [0, 1]: the wrist 3 deg from its singularity, q4 and q6 swinging 175 deg opposite ways
+    (the tip moves 3.4 cm, turns 6 deg); the wrist-flipped branch (q4 -+ 180, -q5, q6 +- 180) is within 6 deg."""
+    robot = rx160()
+    q_at = lambda t: np.deg2rad([10.0, 20.0, 80.0, q4 + 175.0 * t, 3.0, q6 - 175.0 * t])  # noqa: E731
+    return robot, q_at, lambda t: robot.fkine(q_at(t))
+
+
+def test_a_wrist_flip_near_the_singularity_is_not_taken():
+    """Closed form: the flip changes the wrist flag, so the step is halved and the true branch followed (or, where
+    it runs past q4's +270 deg, refused) instead of jumping 6 deg onto the other branch."""
+    robot, q_at, pose_at = _swing(60.0, 0.0)
+    Q = reach_check_path(robot, pose_at, [0.0, 1.0], lambda t: f"t={t:g}", q_at(0))
+    assert np.abs(Q[1] - q_at(1)).max() < 1e-9, np.degrees(Q[1])
+    robot, q_at, pose_at = _swing(200.0, -100.0)
+    with pytest.raises(UnreachableError, match=r"joint 4 \(joint4\) at 26\d\.\d\d deg .* upper limit 270"):
+        reach_check_path(robot, pose_at, [0.0, 1.0], lambda t: f"t={t:g}", q_at(0))
+
+
+def test_a_numeric_ik_that_flips_the_wrist_is_caught_by_the_sigma_bound(monkeypatch):
+    """Numeric IK names no branch: a joint may move at most sigma_min / SIGMA_PER_DEG deg per step (2.8 deg here,
+    about q5's distance to the singularity), less than the flip's 6 deg in q5. The 'numeric' solver here is the
+    closed form's nearest solution, which takes the flip."""
+    robot, q_at, pose_at = _swing(60.0, 0.0)
+    closed = ik.ikine
+    monkeypatch.setattr(ik, "has_closed_form", lambda r: False)
+    monkeypatch.setattr(ik, "ikine_near", lambda r, X, q, frame="tip": closed(r, X, q_near=q, frame=frame))
+    Q = reach_check_path(robot, pose_at, [0.0, 1.0], lambda t: f"t={t:g}", q_at(0))
+    assert np.abs(Q[1] - q_at(1)).max() < 1e-9, np.degrees(Q[1])
+
+
+def test_a_discarded_branch_near_a_limit_is_not_refused():
+    """The far branch solved for a too-long step (joint 4 at -268 deg, 2 deg from its limit) is discarded and the
+    step halved; only the kept solutions meet the margins, so two samples pass as five do."""
+    robot = rx160()
+    q_at = lambda t: np.deg2rad([10.0, 20.0, 80.0, -238.0 + 150.0 * t, 4.0, 60.0 - 150.0 * t])  # noqa: E731
+    for ts in ([0.0, 1.0], np.linspace(0.0, 1.0, 5)):
+        Q = reach_check_path(robot, lambda t: robot.fkine(q_at(t)), ts, lambda t: f"t={t:g}", q_at(0))
+        assert np.abs(Q - np.array([q_at(t) for t in ts])).max() < 1e-9

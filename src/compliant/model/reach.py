@@ -19,9 +19,16 @@ point (UnreachableError) when it is
 `reach_check_path(robot, pose_at, times, name_at, q_near)` does the same
 along a path sampled at `times` (a scenario's: every vertex and via point,
 and at most 5 mm of arc apart, `SurfaceTrajectory.check_times`), and checks
-that the joints move continuously between neighbours: a jump of more than
-MAX_JUMP_DEG that halving the step does not shrink (the IK changed branch,
-or no continuous motion exists there) is refused too.
+that the joints move continuously between neighbours. A step is halved
+(up to HALVINGS times) while a joint moves more than MAX_JUMP_DEG over it
+or it changes the IK branch: closed form, the shoulder/elbow/wrist flags of
+the two solutions differ; numeric, a joint moves more than
+sigma_min / SIGMA_PER_DEG degrees, about the distance in q5 to the wrist
+singularity, so a wrist flip (q4 + 180, -q5, q6 + 180: q5 moves twice that)
+is caught near the singularity where q4 and q6 swing widely anyway. A step
+still failing after the last halving is refused (the IK changed branch, or
+no continuous motion exists there). Margins are checked on the kept
+solutions only, not on a discarded branch the arm never visits.
 
 The default threshold SIGMA_MIN = 0.01: measured on the RX160 and the UR5,
 sigma_min grows by 0.0055 per degree of q5 away from the wrist singularity
@@ -47,6 +54,9 @@ SIGMA_MIN = 0.01
 #: halving the step at most HALVINGS times to tell (a continuous motion's step shrinks with it) [our choice]
 MAX_JUMP_DEG = 10.0
 HALVINGS = 7
+#: sigma_min per degree of q5 from the wrist singularity (measured, below): a numeric arm's per-step jump bound
+#: is sigma_min(q) / SIGMA_PER_DEG deg (a heuristic for arms whose branches the solver does not name)
+SIGMA_PER_DEG = 0.0055
 D2R = math.pi / 180.0
 
 
@@ -71,8 +81,9 @@ def scaled_sigma_min(robot, q, length: float | None = None, frame: str = "tip") 
     return float(np.linalg.svd(J, compute_uv=False)[-1])
 
 
-def _margins(robot, q, name, limit_margin_deg: float, sigma_min: float, L: float, frame: str) -> None:
-    """UnreachableError when q is within limit_margin_deg of a joint limit or sigma_min of J_n is below sigma_min."""
+def _margins(robot, q, name, limit_margin_deg: float, sigma_min: float, L: float, frame: str) -> float:
+    """sigma_min of J_n at q; UnreachableError when q is within limit_margin_deg of a joint limit or that is
+    below sigma_min."""
     lim = robot.limits
     to_lo, to_hi = q - lim.lower, lim.upper - q
     gap = np.minimum(to_lo, to_hi)
@@ -90,6 +101,7 @@ def _margins(robot, q, name, limit_margin_deg: float, sigma_min: float, L: float
             f"point {name!r} is near a singularity: sigma_min of the tip Jacobian (linear rows / {L:.3g} m) is "
             f"{s:.3g} < {sigma_min:g}, at q = [{', '.join(f'{x / D2R:.1f}' for x in q)}] deg"
         )
+    return s
 
 
 def _check_args(limit_margin_deg, sigma_min) -> None:
@@ -99,14 +111,17 @@ def _check_args(limit_margin_deg, sigma_min) -> None:
         raise ConfigError(f"sigma_min must be finite and >= 0, got {sigma_min}")
 
 
-def _solver(robot, frame: str):
+def _solver(robot, frame: str, flags: bool = False):
     """solve(X, q_seed, name) -> q: the IK solution nearest q_seed (closed form where the arm has it), or
-    UnreachableError naming the point."""
+    UnreachableError naming the point. flags: -> (q, IKFlags of the closed form or None)."""
     closed = ik.has_closed_form(robot)
 
     def solve(X, q, name):
         try:
-            return robot.ikine(X, q_near=q, frame=frame) if closed else ik.ikine_near(robot, X, q, frame=frame)
+            if closed:
+                return robot.ikine(X, q_near=q, frame=frame, **({"include_flags": True} if flags else {}))
+            q = ik.ikine_near(robot, X, q, frame=frame)
+            return (q, None) if flags else q
         except UnreachableError as e:
             raise UnreachableError(f"point {name!r} is out of reach: {e}") from None
 
@@ -164,10 +179,12 @@ def reach_check_path(
     pose_at(t) -> (4, 4) pose of `frame` in W; times: increasing sample times [s] (a path's every vertex and
     points close enough that nothing between them matters, `SurfaceTrajectory.check_times`); name_at(t) ->
     the point's name for the error line. Each sample is solved from the previous solution and checked as in
-    `reach_check`. Where a joint moves more than `max_jump_deg` between neighbours, the IK has left its
-    branch (or the arm swings through a near-singularity between them): the interval is halved, its
-    midpoint solved from the earlier neighbour, up to `halvings` times; a jump that does not shrink with
-    the step is refused, in one line naming the two points and the jump.
+    `reach_check`. Where a joint moves more than `max_jump_deg` between neighbours (numeric IK: or more than
+    sigma_min / SIGMA_PER_DEG deg) or the closed form's branch flags differ, the IK may have left its branch
+    (or the arm swings through a near-singularity between them): the interval is halved, its midpoint
+    solved from the earlier neighbour, up to `halvings` times; a step that still jumps or changes branch
+    then is refused, in one line naming the two points and the jump or the branches. Only the kept
+    solutions are checked against the margins (module docstring).
     """
     ts = np.asarray(times, dtype=float)
     if ts.ndim != 1 or ts.size == 0 or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0):
@@ -175,34 +192,41 @@ def reach_check_path(
     _check_args(limit_margin_deg, sigma_min)
     if not (math.isfinite(max_jump_deg) and max_jump_deg > 0):
         raise ConfigError(f"max_jump_deg must be a finite angle > 0, got {max_jump_deg}")
-    solve = _solver(robot, frame)
+    solve = _solver(robot, frame, flags=True)
+    closed = ik.has_closed_form(robot)
     L = characteristic_length(robot)
     bound = max_jump_deg * D2R
+    branch = lambda f: f"{f.shoulder.value}/{f.elbow.value}/{f.wrist.value}"  # noqa: E731
 
-    def at(t, q_seed):
-        name = name_at(t)
-        q = solve(pose_at(t), q_seed, name)
-        _margins(robot, q, name, limit_margin_deg, sigma_min, L, frame)
-        return q
+    def keep(t, q):
+        """sigma_min at the kept solution q at t, after its margin check."""
+        return _margins(robot, q, name_at(t), limit_margin_deg, sigma_min, L, frame)
 
-    def step(ta, qa, tb, depth):
-        """q at tb from (ta, qa): solved from qa; where a joint jumps more than the bound, through the midpoint."""
-        qb = at(tb, qa)
+    def step(ta, a, tb, depth):
+        """(q, flags, sigma_min) at tb from a = that at ta: solved from q_a, margins checked once kept; where
+        it jumps or changes branch, through the midpoint."""
+        qa, fa, sa = a
+        qb, fb = solve(pose_at(tb), qa, name_at(tb))
         jump = np.abs(qb - qa)
-        if jump.max() <= bound:
-            return qb
+        lim = bound if closed else min(bound, sa / SIGMA_PER_DEG * D2R)
+        if jump.max() <= lim and fb == fa:
+            return qb, fb, keep(tb, qb)
         if depth >= halvings:
-            j = int(np.argmax(jump))
+            j, after = int(np.argmax(jump)), f"after {halvings} halvings of the step"
+            what = [f"joint {j + 1} ({robot.model.names[j + 1]}) jumps {jump[j] / D2R:.1f} deg (> {lim / D2R:.3g} deg "
+                    f"{after})"] if jump[j] > lim else []
+            if fb != fa:
+                what.append(f"the IK branch changes ({branch(fa)} -> {branch(fb)})" + ("" if what else f" {after}"))
             raise UnreachableError(
-                f"between {name_at(ta)!r} and {name_at(tb)!r} joint {j + 1} ({robot.model.names[j + 1]}) jumps "
-                f"{jump[j] / D2R:.1f} deg (> {max_jump_deg:g} deg after {halvings} halvings of the step): the arm "
-                f"has no continuous motion there (a branch change, a singularity or a joint limit in the way)")
+                f"between {name_at(ta)!r} and {name_at(tb)!r} {' and '.join(what)}: the arm has no continuous "
+                f"motion there (a branch change, a singularity or a joint limit in the way)")
         tm = 0.5 * (ta + tb)
-        return step(tm, step(ta, qa, tm, depth + 1), tb, depth + 1)
+        return step(tm, step(ta, a, tm, depth + 1), tb, depth + 1)
 
-    q = at(ts[0], vec(q_near, robot.n, "q_near"))
+    q, f = solve(pose_at(ts[0]), vec(q_near, robot.n, "q_near"), name_at(ts[0]))
+    a = (q, f, keep(ts[0], q))
     out = [q]
     for ta, tb in zip(ts[:-1], ts[1:]):
-        q = step(ta, q, tb, 0)
-        out.append(q)
+        a = step(ta, a, tb, 0)
+        out.append(a[0])
     return np.array(out).reshape(len(out), robot.n)
