@@ -119,6 +119,12 @@ ATI_DELTA_HEIGHT = 0.0333
 ATI_DELTA_RADIUS = 0.0945 / 2
 
 
+def rigid_tip_radius_max(length_m: float) -> float:
+    """The largest tip-ball radius [m] a rigid tool of `length_m` takes (exclusive): half its length, and the
+    ball clear of the F/T transducer (its centre past the transducer's far face, so the rod has a length)."""
+    return min(0.5 * length_m, length_m - ATI_DELTA_HEIGHT)
+
+
 def spring_ball_tool() -> Tool:
     """Robot 1's tool: ATI Delta transducer, then the spring-loaded rolling ball.
 

@@ -30,7 +30,14 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import ConfigError
-from ..model.tools import ATI_DELTA_RADIUS, SPRING_CLAMP_FORCE, SPRING_FREE_LENGTH, Tool, spring_length
+from ..model.tools import (
+    ATI_DELTA_RADIUS,
+    SPRING_CLAMP_FORCE,
+    SPRING_FREE_LENGTH,
+    Tool,
+    rigid_tip_radius_max,
+    spring_length,
+)
 from .inertia import Body, combine, cylinder, sphere, subtract
 
 STEEL_DENSITY = 7850.0  # kg/m^3
@@ -138,8 +145,10 @@ def split_rigid_tool(tool: Tool, tip_radius_m: float, gauge_fraction: float) -> 
     if tool.spring:
         raise ConfigError(f"split_rigid_tool needs a rigid tool, got {tool.name!r} (spring=True)")
     L, r = tool.length(0.0), float(tip_radius_m)
-    if not (np.isfinite(r) and 0 < r < L / 2):
-        raise ConfigError(f"rigid tool tip radius {tip_radius_m!r} m is invalid; valid: in (0, {L / 2:g}) m (half its length)")
+    r_max = rigid_tip_radius_max(L)
+    if not (np.isfinite(r) and 0 < r < r_max):
+        raise ConfigError(f"rigid tool tip radius {tip_radius_m!r} m is invalid for its length {L:g} m; valid: in (0, {r_max:g}) m "
+                          "(half its length, and the ball clear of the F/T transducer)")
     h_g = gauge_fraction * tool.sensor_height
     flange = cylinder(tool.sensor_mass, ATI_DELTA_RADIUS, 0.0, h_g) if tool.sensor_mass > 0 else Body(0.0, np.zeros(3), np.zeros((3, 3)))
     total = Body(tool.mass, np.asarray(tool.com_F, float), np.asarray(tool.inertia_com, float))

@@ -14,6 +14,7 @@ from typing import Any
 
 from ..config import load_toml, parse_set
 from ..errors import ConfigError
+from ..model.tools import ATI_DELTA_HEIGHT, rigid_tip_radius_max
 from .schema import SCHEMA
 
 # `compliant run task1` / `task2` run the thesis's pair of schemes side by side.
@@ -139,6 +140,9 @@ def check_cell_keys(cfg: dict) -> None:
                     raise ConfigError(f"{k}{name} = {cfg[k + name]!r} is read only with {k}arm = 'urdf' (it is "
                                       f"{cfg[k + 'arm']!r}); valid: {k}arm = 'urdf', or leave {k}{name} empty")
     check_robot1_tool(cfg)
+    if cfg["experiment.scheme"] == "impedance" and not cfg["gains.impedance.k"][1] > 0:
+        raise ConfigError(f"gains.impedance.k[1] = {cfg['gains.impedance.k'][1]:g} is invalid with experiment.scheme = "
+                          "'impedance'; valid: > 0 N/m (the reference sits f_d / K_y into the surface)")
     if cfg["experiment.scheme"] == "impedance" and cfg["task.impedance_preload"]:
         raise ConfigError("task.impedance_preload = true does not apply to experiment.scheme = 'impedance' (it places its "
                           "reference f_d / K_y into the surface itself); valid: task.impedance_preload = false")
@@ -169,9 +173,11 @@ def check_robot1_tool(cfg: dict) -> None:
                                   f"whose length and mass are the thesis's); valid: robot1.tool = 'rigid', or leave {key} out")
         return
     r, L = cfg["robot1.tool_tip_radius_m"], cfg["robot1.tool_length_m"]
-    if not r < L / 2:
+    r_max = rigid_tip_radius_max(L)
+    if not r < r_max:
         raise ConfigError(f"robot1.tool_tip_radius_m = {r:g} m is invalid for robot1.tool_length_m = {L:g} m; "
-                          f"valid: below half the tool's length ({L / 2:g} m)")
+                          f"valid: below {r_max:g} m (half the tool's length, and the ball clear of the "
+                          f"{ATI_DELTA_HEIGHT:g} m F/T transducer)")
 
 
 def check_force_profile(cfg: dict) -> None:

@@ -66,7 +66,7 @@ SCHEMA = Schema(
         F("robot1.tool_mass_kg", "float", 1.5, "robot1.tool = 'rigid': mass with the F/T transducer (0.913 kg at the flange), "
           "the rest a rod of radius 0.03 m to the tip [est]", "kg", 1.0, 20.0, **RIGID),
         F("robot1.tool_tip_radius_m", "float", 0.0125, "robot1.tool = 'rigid': radius of the ball at its tip (a ball-transfer unit: "
-          "the spring tool's ball friction) [est]", "m", 0.002, 0.04, rule=RIGID["rule"] + "; below robot1.tool_length_m / 2"),
+          "the spring tool's ball friction) [est]", "m", 0.002, 0.04, rule=RIGID["rule"] + "; below robot1.tool_length_m / 2 and robot1.tool_length_m - 0.0333 m (clear of the F/T transducer)"),
         F("robot1.sensor_mount_deg", "float", 0.0, "rotation of robot 1's F/T sensor about the flange z axis (scenario cells; the thesis mounts it at 0)", "deg", -180.0, 180.0, **SC),
         F("robot2.tool_length_m", "float", 0.195, "robot 2's rigid tool (its gripper), flange to grip point (scenario cells; 0.195 m: the thesis's gripper, eq. 2.26)", "m", 0.02, 1.0, **SC),
         F("robot2.tool_mass_kg", "float", 2.0, "mass of robot 2's rigid tool with its F/T transducer, centre of mass at 41 % of its length [est] (scenario cells)", "kg", 0.1, 20.0, **SC),
