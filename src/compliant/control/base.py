@@ -107,6 +107,9 @@ class Reference:
     S    : (6,) diagonal selection matrix in C (1 motion, 0 force); (6, 6) diagonal accepted
     R_WC : (3, 3) orientation of the compliance frame C in W, or None (C has W's axes);
            may change every cycle (a compliance frame moving with the tip or the work-piece)
+    w_C, wd_C : (3,) angular velocity [rad/s] and acceleration [rad/s^2] of C in W, or None (a
+           still frame, the thesis's laws); given, the laws add the moving-frame terms
+           (`frames.moving_frame_terms`) and take the Python path (the compiled kernels have no such terms)
     q, qd, qdd : (n,) joint-space reference for the joint-space controllers, or None
     """
 
@@ -117,6 +120,8 @@ class Reference:
     f_d: np.ndarray = None
     S: np.ndarray = None
     R_WC: np.ndarray = None
+    w_C: np.ndarray = None
+    wd_C: np.ndarray = None
     q: np.ndarray = None
     qd: np.ndarray = None
     qdd: np.ndarray = None
@@ -129,6 +134,10 @@ class Reference:
         self.f_d = np.zeros(6) if self.f_d is None else _arr(self.f_d, (6,), "Reference.f_d")
         self.S = _selection(self.S)
         self.R_WC = _opt(self.R_WC, (3, 3), "Reference.R_WC")
+        self.w_C = _opt(self.w_C, (3,), "Reference.w_C")
+        self.wd_C = _opt(self.wd_C, (3,), "Reference.wd_C")
+        if (self.w_C is not None or self.wd_C is not None) and (self.R_WC is None or self.w_C is None or self.wd_C is None):
+            raise ConfigError("Reference: a moving compliance frame needs R_WC, w_C and wd_C together")
         if self.q is not None:
             self.q = np.array(self.q, dtype=float)
             if self.q.ndim != 1:

@@ -115,6 +115,8 @@ class TaskSpaceController(LawBackend):
 
     def _step_compiled(self, m, r) -> np.ndarray:
         """Joint torques (n,) [N m] from the law's kernel; the Python `_step` for the cycles it does not cover."""
+        if r.w_C is not None:  # a turning compliance frame: the kernels have no moving-frame terms
+            return self._step(self._update(m), m, r)
         T = m.terms
         if T is None:  # the controller's own compiled terms, updated by the kernel from m
             tau = self._run_own(m, r, self.state)

@@ -123,3 +123,29 @@ def rot6(R_WC) -> np.ndarray:
 def diag_in_W(k, T6) -> np.ndarray:
     """(6, 6) matrix of the C-diagonal gain `k` (6,) acting on W vectors: T6 diag(k) T6^T."""
     return (T6 * k) @ T6.T
+
+
+def moving_frame_terms(R_WC, w, wd, eC, edC) -> tuple[np.ndarray, np.ndarray]:
+    """What a compliance frame turning at w, wd [rad/s, rad/s^2] (in W) adds to a law (docs/user-guide.md).
+
+    `eC` = R^T e and `edC` = R^T (v_d - V), the errors' W components in C (6,). Returns
+    (eps_dot, c): the rate of the C-frame error eps = R^T e seen from the turning frame,
+    ``eps_dot = R^T e_dot - w_C x eps``, and the term that makes the law's C-diagonal loop act on eps
+    as it does in a still frame, ``c = -2 w_C x (R^T e_dot) - wd_C x eps + w_C x (w_C x eps)``
+    (``R^T e_ddot = eps_ddot + 2 w_C x R^T e_dot + wd_C x eps - w_C x (w_C x eps)``), each 3-vector half
+    (linear, angular) alike; w_C = R^T w, wd_C = R^T wd.
+    """
+    W, A = _skew(R_WC.T @ w), _skew(R_WC.T @ wd)  # w_C x, wd_C x
+    WW = W @ W
+    eps_dot = np.empty(6)
+    c = np.empty(6)
+    for k in (slice(0, 3), slice(3, 6)):
+        eps, ed = eC[k], edC[k]
+        eps_dot[k] = ed - W @ eps
+        c[k] = -2.0 * (W @ ed) - A @ eps + WW @ eps
+    return eps_dot, c
+
+
+def _skew(v) -> np.ndarray:
+    x, y, z = v.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])

@@ -49,6 +49,7 @@ import numpy as np
 from ..errors import ConfigError
 from .common import TaskSpaceController
 from .force import force_integral_seed
+from .frames import moving_frame_terms
 from .gains import HybridGains
 
 
@@ -74,7 +75,12 @@ class HybridControl(TaskSpaceController):
         S = r.S
         nS = 1.0 - S
         # motion axes, eq. 3.5 (in C, then to W)
-        uC = self._to_C(T6, r.a) + gm.kp * self._to_C(T6, e) + gm.kd * self._to_C(T6, ed)
+        if r.w_C is None:
+            uC = self._to_C(T6, r.a) + gm.kp * self._to_C(T6, e) + gm.kd * self._to_C(T6, ed)
+        else:  # a turning C: the loop acts on the C-frame error (frames.moving_frame_terms)
+            eC = self._to_C(T6, e)
+            edC, c = moving_frame_terms(r.R_WC, r.w_C, r.wd_C, eC, self._to_C(T6, ed))
+            uC = self._to_C(T6, r.a) + gm.kp * eC + gm.kd * edC + c
         if self.jdot_selected:
             w = self._to_W(T6, S * (uC - self._to_C(T6, T.Jdqd)))
             y = self._joint_accel(T, w)
@@ -88,7 +94,9 @@ class HybridControl(TaskSpaceController):
         if gf.clamped:
             np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
         s.k += 1
-        F = nS * (fd + gf.kfp * ef + gf.kfi * i - gf.kfd * self._to_C(T6, T.V))
+        # damping opposes the tip's velocity (relative to a turning C: - eps_dot)
+        v_rel = self._to_C(T6, T.V) if r.w_C is None else -edC
+        F = nS * (fd + gf.kfp * ef + gf.kfi * i - gf.kfd * v_rel)
         h = self.comp.torque(T, m.f_e)
         h += T.J.T @ self._to_W(T6, F)
         return T.M_times(y, h)

@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import ConfigError
 from .common import TaskSpaceController
 from .force import force_integral_seed
+from .frames import moving_frame_terms
 from .gains import ParallelGains
 from .impedance import lambda_inv_times
 
@@ -49,7 +50,12 @@ class ParallelControl(TaskSpaceController):
         e, ed = self._errors(T, r)
         T6 = self._frame(r)
         # motion loop, eq. 3.13
-        w_x = lambda_inv_times(gi, gi.B * self._to_C(T6, ed) + gi.K * self._to_C(T6, e))
+        if r.w_C is None:
+            w_x = lambda_inv_times(gi, gi.B * self._to_C(T6, ed) + gi.K * self._to_C(T6, e))
+        else:  # a turning C: the impedance acts on the C-frame error (frames.moving_frame_terms)
+            eC = self._to_C(T6, e)
+            edC, c = moving_frame_terms(r.R_WC, r.w_C, r.wd_C, eC, self._to_C(T6, ed))
+            w_x = lambda_inv_times(gi, gi.B * edC + gi.K * eC) + c
         # force loop, eq. 3.14 with -K_fD xd
         fd = self._to_C(T6, r.f_d)
         ef = fd - self._to_C(T6, m.f_e)
@@ -58,7 +64,8 @@ class ParallelControl(TaskSpaceController):
         if gf.clamped:
             np.clip(i, -gf.fi_limit, gf.fi_limit, out=i)
         s.k += 1
-        w_f = lambda_inv_times(gi, fd + gf.kfp * ef + gf.kfi * i - gf.kfd * self._to_C(T6, T.V))
+        v_rel = self._to_C(T6, T.V) if r.w_C is None else -edC  # relative to a turning C: - eps_dot
+        w_f = lambda_inv_times(gi, fd + gf.kfp * ef + gf.kfi * i - gf.kfd * v_rel)
         w = r.a + self._to_W(T6, w_x + w_f)  # eq. 3.15
         return self._tau_from_accel(T, w, self.comp.torque(T, m.f_e))
 
