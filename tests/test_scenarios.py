@@ -98,7 +98,7 @@ def test_there_are_at_least_three_scenarios_of_ours():
     assert {"ur5-cylinder-line", "panda-plate-circle", "ur5-ur10-plate-swing"} <= set(OURS)
 
 
-@pytest.mark.parametrize("name", OURS)
+@pytest.mark.parametrize("name", [n for n in OURS if load_config(n)["experiment.cell"] == "scenario"])
 def test_each_scenario_of_ours_lays_out_with_every_path_point_in_reach(name):
     cfg = load_config(name)
     q1, q2 = setup.scenario_homes(cfg)

@@ -135,10 +135,24 @@ class Column:
                           "valid: one unit, one per component, or 'linear, angular' for a 6-vector")
 
 
-def experiment_columns(n1: int = 6, n2: int = 6) -> tuple[Column, ...]:
-    """The run log's columns for robot 1 with n1 joints and robot 2 with n2 (0: no robot 2 columns' values, NaN)."""
+def experiment_columns(n1: int = 6, n2: int = 6, frame: bool = False) -> tuple[Column, ...]:
+    """The run log's columns for robot 1 with n1 joints and robot 2 with n2 (0: no robot 2 columns' values, NaN);
+    `frame`: with the moving compliance frame's columns (`FRAME_COLUMNS`, a run whose compliance.frame is not fixed)."""
     j1 = tuple(str(i) for i in range(1, n1 + 1))
     j2 = tuple(str(i) for i in range(1, max(n2, 1) + 1))
+    cols = _base_columns(j1, j2)
+    return cols + FRAME_COLUMNS if frame else cols
+
+
+# a moving compliance frame's columns, after the others (runs with compliance.frame = work-piece / estimated)
+FRAME_COLUMNS = (
+    Column("frame_euler", EULER, "float64", "rad", "compliance frame C in use, XYZ Euler angles of R_WC (W's axes before contact)"),
+    Column("frame_w", XYZ, "float64", "rad/s", "angular velocity of C in W, as the laws take it"),
+    Column("frame_held", (), "int8", "", "1: the estimated frame holds its last valid value (force below compliance.estimate_min_force_n)"),
+)
+
+
+def _base_columns(j1, j2) -> tuple[Column, ...]:
     return (
         Column("t", (), "float64", "s", "time since the start of the run"),
         Column("phase", (), "int8", "", "task phase: " + ", ".join(f"{k} = {v}" for k, v in PHASE_NAMES.items())),

@@ -40,6 +40,17 @@ first phase-3 sample. The thesis's statistics are of the absolute error:
   4 ms difference of the encoder-based `p` moves in steps of 3.9 mm/s (one
   joint-1 count is 15 um at the tip), 40 ms in steps of 0.4 mm/s.
 
+- `normal_force_error_n` (with `plate_normal=True`: a plate work-piece, whose
+  frame P has its inward face normal along +y_P): of
+  `f_true . y_P - |f_ref|`, the true contact force along the true plate
+  normal (the logged `plate_euler`) against the task's force level, N.
+  `tangential_leak_n`: of `|f_true - (f_true . y_C) y_C|`, the true contact
+  force in the xz-plane of the compliance frame C in use (its motion axes in
+  hybrid control: friction and the normal force the frame's tilt leaks
+  there), N; C from the log's `frame_euler` (a moving frame), else W's axes
+  (a thesis run with the fixed frame); None for a scenario path's frame,
+  which is not logged. Both None without the columns they need.
+
 Renamed keys (one release): `normal_travel_mm_max` is now `tip_y_range_mm`
 and `contact_threshold_n` is now `contact_loss_threshold_n`; the old keys are
 still written, with the same values, and listed under `deprecated_keys`
@@ -138,7 +149,7 @@ def evaluation_window(log, settle_s: float) -> np.ndarray:
 
 
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
-                    contact_axis: int | None = None, normal_axis=None) -> dict:
+                    contact_axis: int | None = None, normal_axis=None, plate_normal: bool = False) -> dict:
     """Metrics of one run from its log (group name -> array, as `read_log` returns).
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
@@ -192,11 +203,41 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     if n:
         f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
         out["contact_lost_s"] = float(_durations(t)[w][f < contact_loss_n].sum())
+    out["normal_force_error_n"], out["tangential_leak_n"] = contact_split(log, w, plate_normal, normal_axis is None)
     out["approach"] = approach_metrics(log)
     for old, new in DEPRECATED_KEYS.items():  # the old names, for one release
         out[old] = out[new]
     out["deprecated_keys"] = dict(DEPRECATED_KEYS)
     return out
+
+
+def euler_xyz_y_axis(eul) -> np.ndarray:
+    """(N, 3) y columns of R = Rx(phi) Ry(theta) Rz(psi) for XYZ Euler angles (N, 3) [rad]."""
+    a, b, c = (np.asarray(eul, float)[:, k] for k in range(3))
+    sa, ca, sb, cb, sc, cc = np.sin(a), np.cos(a), np.sin(b), np.cos(b), np.sin(c), np.cos(c)
+    return np.column_stack([-sc * cb, ca * cc - sa * sc * sb, sa * cc + ca * sc * sb])
+
+
+def contact_split(log, w, plate_normal: bool, w_axes: bool):
+    """(`normal_force_error_n`, `tangential_leak_n`) stats over the window `w` (module doc); None where not computable.
+
+    `w_axes`: without `frame_euler` in the log, C has W's axes (the thesis cell)."""
+    if not w.any() or "f_true" not in log:
+        return None, None
+    f = np.asarray(log["f_true"], float)[w, :3]
+    normal = None
+    if plate_normal and "plate_euler" in log and "f_ref" in log:
+        n = euler_xyz_y_axis(np.asarray(log["plate_euler"], float)[w])
+        f_task = np.linalg.norm(np.asarray(log["f_ref"], float)[w, :3], axis=1)
+        normal = abs_stats(np.einsum("ij,ij->i", f, n) - f_task)
+    if "frame_euler" in log:
+        y = euler_xyz_y_axis(np.asarray(log["frame_euler"], float)[w])
+    elif w_axes:
+        y = np.tile([0.0, 1.0, 0.0], (f.shape[0], 1))
+    else:
+        return normal, None
+    tangential = f - np.einsum("ij,ij->i", f, y)[:, None] * y
+    return normal, abs_stats(np.linalg.norm(tangential, axis=1))
 
 
 def approach_metrics(log) -> dict | None:

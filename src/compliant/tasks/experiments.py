@@ -14,6 +14,7 @@ from typing import Any
 
 from ..config import load_toml, parse_set
 from ..errors import ConfigError
+from . import compliance_frame
 from .schema import SCHEMA
 
 # `compliant run task1` / `task2` run the thesis's pair of schemes side by side.
@@ -111,6 +112,7 @@ def check_consistency(cfg: dict) -> None:
         raise ConfigError(f"control.period_s = {T:g} s must be a whole multiple of control.physics_dt_s = {dt:g} s "
                           f"(it is {n:.4g} steps)")
     check_approach_gains(cfg)
+    compliance_frame.check(cfg)
 
 
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out

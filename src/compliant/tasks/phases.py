@@ -79,6 +79,8 @@ class TaskReference:
     R_WC: np.ndarray | None = None  # compliance frame (None: W's axes, the thesis)
     w: np.ndarray | None = None  # angular velocity of the orientation reference [rad/s] (None: 0)
     wd: np.ndarray | None = None  # its rate [rad/s^2] (None: 0)
+    w_C: np.ndarray | None = None  # angular velocity of a moving compliance frame [rad/s] (None: a still C)
+    wd_C: np.ndarray | None = None  # its rate [rad/s^2]
 
 
 def approach_offset(t: float, speed: float) -> tuple[float, float, float]:

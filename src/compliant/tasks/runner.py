@@ -47,8 +47,8 @@ from ..errors import ConfigError
 from ..plant.contract import Plant
 from ..sensors.ft import FTCompensator, ToolGravityModel
 from ..spatial import rot_to_euler
+from . import compliance_frame, scenario_cell, setup
 from . import identify as ident_mod
-from . import scenario_cell, setup
 from .experiments import ALL, load_config
 from .phases import Phase
 from .plant_rig import PlantRig
@@ -185,13 +185,16 @@ class Experiment:
             self.m2 = setup.blank_measurement(n2)
             self.ref2 = setup.blank_reference(n2, joint=True)
         self.terms = self.ctl1.contact.terms  # one Pinocchio pass per cycle, shared by the controllers
+        # compliance.frame: None (fixed), or the follower of a moving compliance frame (tasks.compliance_frame)
+        self.follow = compliance_frame.build(cfg, self.r2, getattr(getattr(self.cell, "config", None), "geometry", None))
         self.comp = None  # FTCompensator after identification
         self.ident = None
         self.q2_traj = None
         self.out_dir = out_dir
         # a plant whose step takes `during` (sim.cell.Cell) runs the log row beside the period's physics
         self._overlap = "during" in inspect.signature(self.cell.step).parameters
-        self.log = LogWriter(out_dir / LOG_DIRNAME, experiment_columns(n1, n2), flush_every=cfg["log.flush_rows"],
+        self.log = LogWriter(out_dir / LOG_DIRNAME, experiment_columns(n1, n2, frame=self.follow is not None),
+                             flush_every=cfg["log.flush_rows"],
                              background=True)  # parts encoded and written by a second thread (analysis.log)
         self.f_e = np.zeros(6)
         self.tau1 = np.zeros(n1)
@@ -346,7 +349,10 @@ class Experiment:
             p_ref, eul_ref, f_ref, center = tr.p, rot_to_euler(tr.R, "XYZ", check=False), tr.f_task, tr.center
         e_pos = math.nan
         R_WC = None if tr is None else tr.R_WC
-        if R_WC is not None:  # a scenario's path: the tip's distance to its reference in the tangent plane
+        if R_WC is not None and center is not None and self.phases.path is None:  # the circle on a moving C: in its xz-plane
+            e = R_WC.T @ (terms.p - center)
+            e_pos = math.hypot(e[0], e[2]) - self.phases.radius_m
+        elif R_WC is not None:  # a scenario's path: the tip's distance to its reference in the tangent plane
             if tr.phase >= Phase.SWITCH:
                 e = R_WC.T @ (terms.p - tr.p)
                 e_pos = math.hypot(e[0], e[2])
@@ -355,10 +361,14 @@ class Experiment:
         f_true = np.zeros(6)
         np.negative(f_contact, out=f_true[:3])  # the tip exerts the opposite of the plate's force on the ball
         plate_p, plate_eul = (X_WP[:3, 3], rot_to_euler(X_WP[:3, :3], "XYZ", check=False)) if X_WP is not None else (_NAN3, _NAN3)
-        self.log.append_values((  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
+        row = (  # the order of _LOG_ORDER (= EXPERIMENT_COLUMNS, checked at import)
             t, int(phase), reading.q1, self.m1.qd, self.tau1, p_ref, terms.p, eul_ref, eul, self.f_e, f_true,
             f_ref, e_pos, self._force_error(R_WC, f_ref), _NAN1 if reading.q2 is None else reading.q2, plate_p, plate_eul, self.safety.code,
-        ))
+        )
+        if self.follow is not None:  # the moving compliance frame's columns (analysis.log.FRAME_COLUMNS)
+            R_C, w_C = self.follow.frame_in_use(tr)
+            row += (rot_to_euler(R_C, "XYZ", check=False), w_C, int(self.follow.held))
+        self.log.append_values(row)
 
     def _force_error(self, R_WC, f_ref) -> float:
         """Force error along the force axis y_C (the thesis: f_e_y - f_ref_y)."""
@@ -384,6 +394,9 @@ class Experiment:
             self.measure_robot1(reading, t)
             before = ph.phase
             tr = ph.update(t, self.terms.p, ph.force_along_axis(self.f_e))
+            if self.follow is not None:  # a moving compliance frame carries the references (tasks.compliance_frame)
+                self.follow.update(tr.phase, self.m2 if self.r2 is not None else None, self.f_e[:3], self.terms.p, self.terms.V[:3])
+                tr = self.follow.apply(tr)
             r = self.ref1
             r.p[:], r.R[:] = tr.p, tr.R
             r.v[:3], r.a[:3] = tr.v, tr.a
@@ -392,6 +405,7 @@ class Experiment:
                 r.R_WC = tr.R_WC
                 r.v[3:] = 0.0 if tr.w is None else tr.w
                 r.a[3:] = 0.0 if tr.wd is None else tr.wd
+                r.w_C, r.wd_C = tr.w_C, tr.wd_C  # None: a still C (the thesis's laws)
             if tr.phase == Phase.APPROACH:
                 r.S[:] = 1.0
             elif before == Phase.APPROACH:  # the switch (phase 2): bumpless hand-over to the compliance scheme
@@ -454,7 +468,9 @@ class Experiment:
         progress.close()
         log = read_log(self.out_dir / LOG_DIRNAME)
         axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
-        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis)
+        plate = not scenario_cell.is_scenario(cfg) or cfg["workpiece.shape"] == "plate"  # P's +y is the face normal
+        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis,
+                                  plate_normal=plate)
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}

@@ -119,12 +119,23 @@ SCHEMA = Schema(
         F("circle.start_angle_deg", "float", 0.0, "angle of the contact point on the circle (0: the centre is radius_m along -x from it) [est: open choice]", "deg", -180.0, 180.0),
         # ---------------------------------------------------------------- plate and robot 2 (thesis 4.1, 4.3)
         F("plate.incline_deg", "float", 0.0, "plate inclination about the world x axis (task 1: ~8.5 deg gives the thesis's 15 mm travel along y)", "deg", -15.0, 15.0),
-        F("robot2.amplitude_deg", "float", 3.5, "task 2: amplitude of the plate's rotation about the world x axis", "deg", 0.0, 6.0),
+        F("robot2.amplitude_deg", "float", 3.5, "task 2: amplitude of the plate's rotation about the world x axis", "deg", 0.0, 10.0),
         F("robot2.period_s", "float", 12.0, "task 2: period of robot 2's sinusoidal motion", "s", 4.0, 60.0),
         F("robot2.periods", "float", 2.0, "task 2: number of periods", "", 0.0, 5.0),
         F("robot2.pivot_distance_m", "float", 0.49, "task 2: distance from the rotation pivot to the work point along -z (0.49 m gives ~60 mm travel along y for 3.5 deg) [est: open choice]", "m", 0.0, 1.0),
         F("robot2.kp", "vec6", (2500.0, 2500.0, 2500.0, 900.0, 900.0, 900.0), "robot 2 joint computed-torque stiffness (acceleration units)", "1/s^2", 0.0, 1e5),
         F("robot2.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 2 joint computed-torque damping", "1/s", 0.0, 1e4),
+        # ---------------------------------------------------------------- compliance frame (tasks.compliance_frame)
+        F("compliance.frame", "str", "fixed", "the compliance frame C of the contact phases: fixed (the thesis: W's axes, or a scenario's "
+          "path frame); work-piece (C rides on the work-piece, from robot 2's shared joint state, its kinematics and the grasp); "
+          "estimated (C follows the surface normal robot 1 estimates from its own force and motion)",
+          choices=("fixed", "work-piece", "estimated"), rule="work-piece and estimated: the thesis cell"),
+        F("compliance.share_latency_samples", "int", 1, "work-piece frame: control cycles by which robot 2's measured state reaches "
+          "robot 1's controller (1: the state robot 2's controller measured the cycle before) [est]", "samples", 1, 50),
+        F("compliance.estimate_bandwidth_hz", "float", 0.25, "estimated frame: cut-off of the first-order complementary filter on "
+          "the estimated surface normal (and of its rate) [our choice]", "Hz", 0.05, 20.0),
+        F("compliance.estimate_min_force_n", "float", 5.0, "estimated frame: below this measured force the estimate holds its last "
+          "valid value (logged in frame_held) [our choice]", "N", 0.5, 50.0),
         # ---------------------------------------------------------------- gains
         F("gains.hybrid.kp", "vec6", HYBRID_KP, "hybrid K_P (Table 4.1), computed-torque acceleration gains", "1/s^2", **POS),
         F("gains.hybrid.kd", "vec6", HYBRID_KD, "hybrid K_D (Table 4.1)", "1/s", **POS),
