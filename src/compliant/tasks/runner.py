@@ -186,7 +186,8 @@ class Experiment:
             self.ref2 = setup.blank_reference(n2, joint=True)
         self.terms = self.ctl1.contact.terms  # one Pinocchio pass per cycle, shared by the controllers
         # compliance.frame: None (fixed), or the follower of a moving compliance frame (tasks.compliance_frame)
-        self.follow = compliance_frame.build(cfg, self.r2, getattr(getattr(self.cell, "config", None), "geometry", None))
+        self.follow = (None if cfg["compliance.frame"] == "fixed" else  # the layout's grasp, also for a networked plant
+                       compliance_frame.build(cfg, self.r2, setup.cell_config(cfg).geometry))
         self.comp = None  # FTCompensator after identification
         self.ident = None
         self.q2_traj = None
