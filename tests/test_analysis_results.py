@@ -163,7 +163,7 @@ def test_figures_write_nonempty_pngs(tmp_path):
     th = {"Z1": THESIS_RESULTS["task2-parallel"], "Z2": THESIS_RESULTS["task2-z2"]}  # Z2 has no std
     _png_ok(figures.plot_error_bars(mets, tmp_path / "bars.png", thesis=th))
     with pytest.raises(ConfigError, match="phase-3"):
-        figures.plot_position_error({**synthetic_log(), "phase": np.zeros(10)}, tmp_path / "x.png")
+        figures.plot_position_error({**synthetic_log(), "phase": np.zeros(1750)}, tmp_path / "x.png")
 
 
 def _red_pixels(path):

@@ -9,6 +9,12 @@ Time axes start at the beginning of phase 3 (the circle), so runs overlay;
 `plot_overview` draws the whole run on the run's own clock (identification
 included), with the phase changes; `trip=(t, reason)` marks a safety trip on
 every figure of a run (a red line at the trip time, and the title).
+
+A log is a dict as `read_log` returns, a log on disk (read in chunks) or a
+`view.LogView`: every figure draws from the log's bounded view (`view.log_view`,
+the min/max envelope of each plotted series over a few thousand bins), so a
+run of an hour plots as fast as a short one and looks like it. `plot_run` builds
+the view once for its five figures.
 """
 
 from __future__ import annotations
@@ -22,7 +28,9 @@ from matplotlib.figure import Figure
 
 from ..errors import ConfigError
 from .log import PHASE_CIRCLE
-from .metrics import EULER_NAMES, wrap_angle
+from .metrics import EULER_NAMES
+from .stream import is_log_path
+from .view import LogView, log_view
 
 __all__ = ["plot_position_error", "plot_force", "plot_normal_travel", "plot_orientation_error",
            "plot_error_bars", "plot_run", "plot_overview"]
@@ -30,18 +38,20 @@ __all__ = ["plot_position_error", "plot_force", "plot_normal_travel", "plot_orie
 _EULER_TEX = {"phi": r"$\varphi$", "theta": r"$\vartheta$", "psi": r"$\psi$"}
 
 
-def _runs(logs) -> dict:
-    if isinstance(logs, Mapping) and "t" in logs:
-        return {"run": logs}
+def _runs(logs, settle_s=None) -> dict:
+    """label -> LogView of one log or a mapping label -> log."""
+    if isinstance(logs, LogView) or is_log_path(logs) or (isinstance(logs, Mapping) and "t" in logs):
+        return {"run": log_view(logs, settle_s)}
     if not isinstance(logs, Mapping) or not logs:
-        raise ConfigError("logs must be one log (dict with 't') or a non-empty mapping label -> log")
-    return dict(logs)
+        raise ConfigError("logs must be one log (dict with 't', a log directory or a LogView) "
+                          "or a non-empty mapping label -> log")
+    return {k: log_view(v, settle_s) for k, v in logs.items()}
 
 
-def _circle(log):
-    """(time since phase 3 began [s], phase-3 mask); ConfigError if there is no phase 3."""
-    t = np.asarray(log["t"], dtype=float)
-    m = np.asarray(log["phase"]) == PHASE_CIRCLE
+def _circle(v: LogView):
+    """(time since phase 3 began [s], phase-3 mask) of a view; ConfigError if there is no phase 3."""
+    t = v.t
+    m = v.phase == PHASE_CIRCLE
     if not m.any():
         raise ConfigError("log has no phase-3 (circle) samples to plot")
     return t[m] - t[m][0], m
@@ -89,40 +99,40 @@ def _finish(fig, axes, path, settle_s, title, trip=None, t_trip_axis=None, xlabe
     return path
 
 
-def _trip_in_phase3(logs, trip):
+def _trip_in_phase3(runs, trip):
     """The trip time on the phase-3 clock of a single run's plot (None if off it or overlaid)."""
-    runs = _runs(logs)
     if trip is None or len(runs) != 1:
         return None
-    (log,) = runs.values()
-    t = np.asarray(log["t"], dtype=float)
-    t3 = t[np.asarray(log["phase"]) == PHASE_CIRCLE][0]
+    (v,) = runs.values()
+    t3 = v.t[v.phase == PHASE_CIRCLE][0]
     return trip[0] - t3 if trip[0] >= t3 else None
 
 
 def plot_position_error(logs, path, settle_s: float | None = None, title: str | None = None, trip=None) -> Path:
     """Radius error of the tip on the circle vs time [mm] (Figs 4.3, 4.8, 4.13)."""
     fig, (ax,) = _new()
-    for label, log in _runs(logs).items():
-        tc, m = _circle(log)
-        ax.plot(tc, np.asarray(log["e_pos"])[m] * 1e3, label=label, linewidth=1.0)
+    runs = _runs(logs, settle_s)
+    for label, v in runs.items():
+        tc, m = _circle(v)
+        ax.plot(tc, v["e_pos_mm"][m], label=label, linewidth=1.0)
     ax.set_ylabel("position error on the circle [mm]")
-    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(logs, trip))
+    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(runs, trip))
 
 
 def plot_force(logs, path, axis: int = 1, settle_s: float | None = None, title: str | None = None, trip=None) -> Path:
     """Measured contact force along `axis` (y) vs time with its reference [N] (Figs 4.4, 4.9, 4.14)."""
     fig, (ax,) = _new()
     refs = []
-    for label, log in _runs(logs).items():
-        tc, m = _circle(log)
-        ax.plot(tc, np.asarray(log["f_e"])[m, axis], label=label, linewidth=1.0)
-        ref = np.asarray(log["f_ref"])[m, axis]
+    runs = _runs(logs, settle_s)
+    for label, v in runs.items():
+        tc, m = _circle(v)
+        ax.plot(tc, v[f"f_e_{'xyz'[axis]}"][m], label=label, linewidth=1.0)
+        ref = v[f"f_ref_{'xyz'[axis]}"][m]
         if not any(r.shape == ref.shape and np.allclose(r, ref) for r in refs):
             refs.append(ref)
             ax.plot(tc, ref, "k--", linewidth=1.0, label="reference" if len(refs) == 1 else None)
     ax.set_ylabel(f"force along {'xyz'[axis]} [N]")
-    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(logs, trip))
+    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(runs, trip))
 
 
 def plot_normal_travel(logs, path, settle_s: float | None = None, title: str | None = None, trip=None) -> Path:
@@ -132,27 +142,28 @@ def plot_normal_travel(logs, path, settle_s: float | None = None, title: str | N
     evaluation window (from `settle_s` on), the metrics' `tip_y_range_mm` and `tip_y_offset_max_mm`.
     """
     fig, (ax,) = _new()
-    for label, log in _runs(logs).items():
-        tc, m = _circle(log)
-        dy = (np.asarray(log["p"])[m, 1] - np.asarray(log["p"])[m, 1][0]) * 1e3
+    runs = _runs(logs, settle_s)
+    for label, v in runs.items():
+        tc, m = _circle(v)
+        dy = (v["p_y"][m] - v.first3["p_y"]) * 1e3
         w = dy[tc >= (settle_s or 0.0) - 1e-9]
         note = f" (range p-p {np.ptp(w):.1f} mm, largest offset {np.abs(w).max():.1f} mm)" if w.size else ""
         ax.plot(tc, dy, label=f"{label}{note}", linewidth=1.0)
     ax.set_ylabel("tip y - y at phase 3 start [mm]")
-    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(logs, trip))
+    return _finish(fig, [ax], path, settle_s, title, trip, _trip_in_phase3(runs, trip))
 
 
 def plot_orientation_error(logs, path, settle_s: float | None = None, title: str | None = None, trip=None) -> Path:
     """Orientation error in XYZ Euler angles vs time [deg], one panel per angle (Figs 4.6, 4.11)."""
     fig, axes = _new(3, height=2.0)
-    for label, log in _runs(logs).items():
-        tc, m = _circle(log)
-        d = np.degrees(wrap_angle(np.asarray(log["euler_ref"])[m] - np.asarray(log["euler"])[m]))
+    runs = _runs(logs, settle_s)
+    for label, v in runs.items():
+        tc, m = _circle(v)
         for j, ax in enumerate(axes):
-            ax.plot(tc, d[:, j], label=label, linewidth=1.0)
+            ax.plot(tc, v[f"d_{EULER_NAMES[j]}"][m], label=label, linewidth=1.0)
     for j, ax in enumerate(axes):
         ax.set_ylabel(f"error in {_EULER_TEX[EULER_NAMES[j]]} [deg]")
-    return _finish(fig, list(axes), path, settle_s, title, trip, _trip_in_phase3(logs, trip))
+    return _finish(fig, list(axes), path, settle_s, title, trip, _trip_in_phase3(runs, trip))
 
 
 def plot_error_bars(metrics: Mapping, path, thesis: Mapping | None = None, title: str | None = None) -> Path:
@@ -208,26 +219,26 @@ def plot_overview(log, path, trip=None, title: str | None = None) -> Path:
     marks a safety trip (red line, title). Needs `t`, `phase`, `f_e`, `f_ref`, `f_true`, `p`; the
     joint-speed panel is drawn where the log has `qd_hat`.
     """
-    t = np.asarray(log["t"], dtype=float)
+    v = log_view(log)
+    t = v.t
     if t.size == 0:
         raise ConfigError("log has no rows to plot")
-    fig, axes = _new(3 if "qd_hat" in log else 2, height=2.2)
-    axes[0].plot(t, np.asarray(log["f_e"])[:, 1], linewidth=1.0, label="measured f_y")
-    axes[0].plot(t, np.asarray(log["f_ref"])[:, 1], "k--", linewidth=1.0, label="reference")
-    axes[0].plot(t, np.asarray(log["f_true"])[:, 1], linewidth=0.8, alpha=0.7, label="true f_y")
+    qd = [s for s in v.series if s.startswith("qd_")]
+    fig, axes = _new(3 if qd else 2, height=2.2)
+    axes[0].plot(t, v["f_e_y"], linewidth=1.0, label="measured f_y")
+    axes[0].plot(t, v["f_ref_y"], "k--", linewidth=1.0, label="reference")
+    axes[0].plot(t, v["f_true_y"], linewidth=0.8, alpha=0.7, label="true f_y")
     axes[0].set_ylabel("force along y [N]")
-    p = np.asarray(log["p"])
-    for j in range(3):
-        axes[1].plot(t, (p[:, j] - p[0, j]) * 1e3, linewidth=1.0, label="xyz"[j])
+    for c in "xyz":
+        axes[1].plot(t, (v[f"p_{c}"] - v.first[f"p_{c}"]) * 1e3, linewidth=1.0, label=c)
     axes[1].set_ylabel("tip offset [mm]")
     axes[1].legend(loc="best", fontsize="small")
-    if "qd_hat" in log:
-        qd = np.asarray(log["qd_hat"])
-        for j in range(qd.shape[1]):
-            axes[2].plot(t, qd[:, j], linewidth=0.8, label=f"q{j + 1}")
+    if qd:
+        for j, s in enumerate(qd):
+            axes[2].plot(t, v[s], linewidth=0.8, label=f"q{j + 1}")
         axes[2].set_ylabel("joint speed [rad/s]")
         axes[2].legend(loc="best", fontsize="small", ncol=3)
-    phase = np.asarray(log["phase"])
+    phase = v.phase
     for i in np.flatnonzero(np.diff(phase) != 0) + 1:
         for ax in axes:
             ax.axvline(t[i], color="0.6", linestyle=":", linewidth=1.0)
@@ -242,8 +253,9 @@ def plot_run(log, out_dir, settle_s: float | None = None, prefix: str = "", trip
     phase 3. `trip=(t, reason)` marks a safety trip on each of them.
     """
     out = Path(out_dir)
+    log = log_view(log, settle_s)  # read once, for the five figures
     paths = [plot_overview(log, out / f"{prefix}overview.png", trip)]
-    if not np.any(np.asarray(log["phase"]) == PHASE_CIRCLE):
+    if not np.any(log.phase == PHASE_CIRCLE):
         return paths
     return paths + [plot_position_error(log, out / f"{prefix}position_error.png", settle_s, trip=trip),
                     plot_force(log, out / f"{prefix}force_y.png", settle_s=settle_s, trip=trip),

@@ -61,7 +61,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from .log import PHASE_APPROACH, PHASE_CIRCLE
+from .log import PHASE_APPROACH, PHASE_BIAS, PHASE_CIRCLE
+from .stream import ExactMedian, PairwiseSum, log_chunks, log_groups
 
 __all__ = ["compute_metrics", "abs_stats", "circle_radius_error", "wrap_angle",
            "save_metrics", "load_metrics", "EULER_NAMES", "DEFAULT_CONTACT_LOSS_N", "DEPRECATED_KEYS"]
@@ -124,8 +125,7 @@ def _durations(t: np.ndarray) -> np.ndarray:
 
 def evaluation_window(log, settle_s: float) -> np.ndarray:
     """Boolean mask of phase-3 samples at least `settle_s` after phase 3 starts."""
-    if not (isinstance(settle_s, (int, float, np.floating)) and math.isfinite(settle_s) and settle_s >= 0):
-        raise ConfigError(f"settle_s must be a finite number >= 0 s, got {settle_s!r}")
+    _check_settle(settle_s)
     t = _need(log, "t").astype(float)
     phase = _need(log, "phase")
     if phase.shape != t.shape:
@@ -137,9 +137,13 @@ def evaluation_window(log, settle_s: float) -> np.ndarray:
     return circle & (t >= t3 + settle_s - 1e-9)
 
 
+_METRIC_GROUPS = ("t", "phase", "e_pos", "e_f", "p", "euler_ref", "euler", "f_true")
+_PREFIX_GROUPS = ("t", "phase", "p", "p_ref", "f_true")  # what the approach metrics read
+
+
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
                     contact_axis: int | None = None, normal_axis=None) -> dict:
-    """Metrics of one run from its log (group name -> array, as `read_log` returns).
+    """Metrics of one run from its log: a dict group name -> array (as `read_log` returns) or a log on disk.
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
     `euler` (N, 3) [rad] and `f_true` (N, >= 3) [N]. `contact_loss_n`: the
@@ -147,56 +151,207 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     module docstring for the definitions; lengths are returned in mm and
     angles in degrees. `normal_axis` (3,): the direction the `tip_y_*` figures measure along
     (a scenario's force axis at the start of its path); None: the y axis of W (the thesis's).
+
+    The log is read in bounded chunks (`stream.log_chunks`), three times: counts and extremes, then
+    the sums of the means, then the squared deviations of the std, each sum in NumPy's own pairwise
+    order (`stream.PairwiseSum`), so the figures are NumPy's batch ones to the last bit and the memory
+    does not grow with the log. The approach metrics read the rows before the first phase after the
+    approach (identification and approach), kept in memory: bounded by those phases, not by the run.
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
             and contact_loss_n >= 0):
         raise ConfigError(f"contact_loss_n must be a finite force >= 0 N, got {contact_loss_n!r}")
     if contact_axis not in (None, 0, 1, 2):
         raise ConfigError(f"contact_axis must be None (norm of the force) or 0, 1, 2, got {contact_axis!r}")
-    t = _need(log, "t").astype(float)
-    w = evaluation_window(log, settle_s)
-    e_pos = _need(log, "e_pos")[w]
-    e_f = _need(log, "e_f")[w]
-    p = _need(log, "p", 3)[w]
-    d_eul = wrap_angle(_need(log, "euler_ref", 3)[w] - _need(log, "euler", 3)[w])
-    f_true = _need(log, "f_true", 3)[w]
-
-    n = int(w.sum())
-    tw = t[w]
-    if normal_axis is None:
-        py, p_all = p[:, 1], _need(log, "p", 3)[:, 1]
-    else:
-        axis = np.asarray(normal_axis, float)
-        py, p_all = p @ axis, _need(log, "p", 3) @ axis
-    y_range = float((py.max() - py.min()) * 1e3) if n else None
-    y_offset = None
-    if n:
-        y3 = p_all[np.flatnonzero(_need(log, "phase") == PHASE_CIRCLE)[0]]
-        y_offset = float(np.abs(py - y3).max() * 1e3)
-    out = {
-        "settle_s": float(settle_s),
-        "window_s": [float(tw[0]), float(tw[-1])] if n else None,
-        "samples": n,
-        "position_error_mm": abs_stats(e_pos, 1e3),
-        "force_error_n": abs_stats(e_f),
-        "tip_y_range_mm": y_range,
-        "tip_y_offset_max_mm": y_offset,
-        "orientation_error_deg": {},
-        "contact_loss_threshold_n": float(contact_loss_n),
-        "contact_lost_s": None,
-        "sim_time_s": float(t[-1] - t[0] + (np.median(np.diff(t)) if t.size > 1 else 0.0)) if t.size else 0.0,
-    }
-    for j, name in enumerate(EULER_NAMES):
-        s = abs_stats(d_eul[:, j], 180.0 / np.pi)
-        out["orientation_error_deg"][name] = {"max": s["max"], "mean": s["mean"]}
-    if n:
-        f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
-        out["contact_lost_s"] = float(_durations(t)[w][f < contact_loss_n].sum())
-    out["approach"] = approach_metrics(log)
+    _check_settle(settle_s)
+    groups = log_groups(log)
+    for name, k in (("t", 0), ("phase", 0), ("e_pos", 0), ("e_f", 0), ("p", 3), ("euler_ref", 3), ("euler", 3),
+                    ("f_true", 3)):
+        if name not in groups:
+            raise ConfigError(f"log has no column {name!r} needed for the metrics; columns: {sorted(groups)}")
+        if k and groups[name] < k:
+            raise ShapeError(f"log column {name!r} must be (N, {k}), got width {groups[name]}")
+    axis = None if normal_axis is None else np.asarray(normal_axis, float)
+    w = _Window(settle_s, contact_loss_n, contact_axis, axis)
+    prefix = {k: [] for k in _PREFIX_GROUPS if k in groups}
+    in_prefix = True
+    for c in log_chunks(log, _METRIC_GROUPS + (("p_ref",) if "p_ref" in groups else ())):
+        w.count(c)
+        if in_prefix:  # identification and approach: up to the first row of a later phase
+            later = np.flatnonzero((c["phase"] != PHASE_BIAS) & (c["phase"] != PHASE_APPROACH))
+            end = later[0] if later.size else len(c["t"])
+            for k in prefix:
+                prefix[k].append(np.array(c[k][:end]))
+            in_prefix = not later.size
+    w.start_sums()
+    if w.n_w:
+        for c in log_chunks(log, _METRIC_GROUPS):
+            w.sums(c)
+        w.start_deviations()
+        for c in log_chunks(log, ("t", "phase", "e_pos", "e_f")):
+            w.deviations(c)
+    out = w.result()
+    out["approach"] = approach_metrics({k: np.concatenate(v) for k, v in prefix.items()})
     for old, new in DEPRECATED_KEYS.items():  # the old names, for one release
         out[old] = out[new]
     out["deprecated_keys"] = dict(DEPRECATED_KEYS)
     return out
+
+
+def _check_settle(settle_s) -> None:
+    if not (isinstance(settle_s, (int, float, np.floating)) and math.isfinite(settle_s) and settle_s >= 0):
+        raise ConfigError(f"settle_s must be a finite number >= 0 s, got {settle_s!r}")
+
+
+_SCALE_DEG = 180.0 / np.pi
+
+
+class _Window:
+    """The evaluation-window statistics of `compute_metrics`, fed chunk by chunk in three passes.
+
+    Each statistic is the batch formula's: `abs_stats` takes `a = |e| * scale` over the window, and
+    `a.max()`, `a.mean() = sum(a) / n`, `a.std() = sqrt(sum((a - mean)^2) / n)`, the sums NumPy's
+    pairwise ones (`PairwiseSum`); `contact_lost_s` sums the durations of the window's samples below
+    the contact-loss force, each the step to the next sample (the last: the median step).
+    """
+
+    def __init__(self, settle_s, contact_loss_n, contact_axis, axis):
+        self.settle_s, self.thr, self.contact_axis, self.axis = float(settle_s), contact_loss_n, contact_axis, axis
+        self.n = 0
+        self.t_first = self.t_last = None
+        self.steps = ExactMedian()
+        self.t3 = self.y3 = None
+        self.n_w = 0
+        self.window = None  # [t first, t last] of the window
+        self.max = {"pos": -np.inf, "f": -np.inf, "phi": -np.inf, "theta": -np.inf, "psi": -np.inf}
+        self.nanmax = dict.fromkeys(self.max, False)
+        self.y_min, self.y_max, self.y_off = np.inf, -np.inf, -np.inf
+        self.n_lost = 0
+        self._t_prev = None      # the previous chunk's last t (time steps across chunks)
+        self._lost_prev = False  # whether the previous chunk's last sample is a lost-contact window sample
+
+    # -------------------------------------------------------------- pieces shared by the passes
+    def _mask(self, c):
+        """The window (phase 3 from settle_s after its first sample) of chunk c; sets t3 on the way."""
+        circle = c["phase"] == PHASE_CIRCLE
+        t = c["t"].astype(float)
+        if self.t3 is None and circle.any():
+            i = np.flatnonzero(circle)[0]
+            self.t3 = t[i]
+            p = np.asarray(c["p"])[i] if "p" in c else None
+            if p is not None:
+                self.y3 = p[1] if self.axis is None else (p[None, :3] @ self.axis)[0]
+        if self.t3 is None:
+            return np.zeros(t.shape, bool), t
+        return circle & (t >= self.t3 + self.settle_s - 1e-9), t
+
+    def _abs(self, c, m):
+        """name -> |e| * scale over the window samples of chunk c (the arrays abs_stats makes)."""
+        out = {"pos": np.abs(np.asarray(c["e_pos"], dtype=float)[m]) * 1e3,
+               "f": np.abs(np.asarray(c["e_f"], dtype=float)[m]) * 1.0}
+        if "euler" in c:
+            d = wrap_angle(np.asarray(c["euler_ref"])[m][:, :3] - np.asarray(c["euler"])[m][:, :3])
+            for j, name in enumerate(EULER_NAMES):
+                out[name] = np.abs(np.asarray(d[:, j], dtype=float)) * _SCALE_DEG
+        return out
+
+    def _lost(self, c, m):
+        f_true = np.asarray(c["f_true"])[m]
+        f = np.linalg.norm(f_true[:, :3], axis=1) if self.contact_axis is None else f_true[:, self.contact_axis]
+        lost = np.zeros(m.shape, bool)
+        lost[m] = f < self.thr
+        return lost
+
+    # -------------------------------------------------------------- pass 1: counts and extremes
+    def count(self, c) -> None:
+        t = c["t"].astype(float)
+        if t.size == 0:
+            return
+        if self.t_first is None:
+            self.t_first = t[0]
+        self.steps.add(np.diff(t) if self._t_prev is None else np.diff(np.r_[self._t_prev, t]))
+        self._t_prev = t[-1]
+        self.t_last = t[-1]
+        self.n += t.size
+        m, t = self._mask(c)
+        k = int(m.sum())
+        if not k:
+            return
+        tw = t[m]
+        self.window = [float(tw[0]) if self.window is None else self.window[0], float(tw[-1])]
+        self.n_w += k
+        for name, a in self._abs(c, m).items():
+            mx = a.max()
+            if np.isnan(mx):
+                self.nanmax[name] = True
+            self.max[name] = max(self.max[name], mx)
+        p = np.asarray(c["p"])[m]
+        py = p[:, 1] if self.axis is None else p @ self.axis
+        self.y_min, self.y_max = min(self.y_min, py.min()), max(self.y_max, py.max())
+        self.y_off = max(self.y_off, np.abs(py - self.y3).max())
+        self.n_lost += int(self._lost(c, m).sum())
+
+    # -------------------------------------------------------------- pass 2: the means' sums, contact lost
+    def start_sums(self) -> None:
+        self.sum = {name: PairwiseSum(self.n_w) for name in self.max}
+        self.sum_lost = PairwiseSum(self.n_lost)
+        self.t3, self._t_prev, self._lost_prev = None, None, False
+
+    def sums(self, c) -> None:
+        m, t = self._mask(c)
+        for name, a in self._abs(c, m).items():
+            self.sum[name].add(a)
+        if t.size == 0:
+            return
+        lost = self._lost(c, m)
+        if self._lost_prev:  # the previous chunk's last sample lasted until this chunk's first
+            self.sum_lost.add([t[0] - self._t_prev])
+        self.sum_lost.add(np.diff(t)[lost[:-1]])
+        self._t_prev, self._lost_prev = t[-1], bool(lost[-1])
+
+    # -------------------------------------------------------------- pass 3: squared deviations (std)
+    def start_deviations(self) -> None:
+        if self._lost_prev:  # the log's last sample counts for the median step (one sample: 0)
+            self.sum_lost.add([self.steps.value if self.n > 1 else 0.0])
+        self.mean = {name: s.value / self.n_w for name, s in self.sum.items()}
+        self.dev = {name: PairwiseSum(self.n_w) for name in ("pos", "f")}
+        self.t3 = None
+
+    def deviations(self, c) -> None:
+        m, _ = self._mask(c)
+        a = self._abs(c, m)
+        for name in ("pos", "f"):
+            x = a[name] - self.mean[name]
+            self.dev[name].add(x * x)
+
+    # -------------------------------------------------------------- the result
+    def _stats(self, name, std=True) -> dict:
+        if not self.n_w:
+            return {"max": None, "mean": None, "std": None} if std else {"max": None, "mean": None}
+        mx = float("nan") if self.nanmax[name] else float(self.max[name])
+        out = {"max": mx, "mean": float(self.mean[name])}
+        if std:
+            out["std"] = float(np.sqrt(self.dev[name].value / self.n_w))
+        return out
+
+    def result(self) -> dict:
+        n = self.n_w
+        sim = 0.0
+        if self.n:
+            sim = float(self.t_last - self.t_first + (self.steps.value if self.n > 1 else 0.0))
+        return {
+            "settle_s": self.settle_s,
+            "window_s": self.window if n else None,
+            "samples": n,
+            "position_error_mm": self._stats("pos"),
+            "force_error_n": self._stats("f"),
+            "tip_y_range_mm": float((self.y_max - self.y_min) * 1e3) if n else None,
+            "tip_y_offset_max_mm": float(self.y_off * 1e3) if n else None,
+            "orientation_error_deg": {name: self._stats(name, std=False) for name in EULER_NAMES},
+            "contact_loss_threshold_n": float(self.thr),
+            "contact_lost_s": float(self.sum_lost.value) if n else None,
+            "sim_time_s": sim,
+        }
 
 
 def approach_metrics(log) -> dict | None:

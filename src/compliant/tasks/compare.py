@@ -16,8 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.log import LOG_DIRNAME, read_log
+from ..analysis.log import LOG_DIRNAME
 from ..analysis.report import aggregate, write_report
+from ..analysis.view import log_view
 from ..errors import ConfigError
 from .experiments import ALL, SEED_MAX, load_config
 from .runner import run_experiment, run_line
@@ -146,8 +147,8 @@ def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds:
             d = out / name / f"seed-{s}"
             res = run_experiment(cfgs[(name, s)], d, progress=progress, label=f"{name} seed {s}", run_of=(k, n))
             per_seed.append(res.metrics)
-            if log is None:
-                log = read_log(d / LOG_DIRNAME)
+            if log is None:  # the report's time plots: the bounded view of the log, read in chunks
+                log = log_view(d / LOG_DIRNAME, settle_s=cfgs[(name, s)]["task.settle_s"])
         cases.append({"name": name, "metrics": per_seed[0], "seeds": per_seed, "seed_list": seeds_run, "log": log})
     return Comparison(write_report(cases, out, EXPLANATIONS), cases)
 

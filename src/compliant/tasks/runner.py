@@ -38,7 +38,6 @@ from ..analysis.log import (
     LogWriter,
     experiment_columns,
     looks_like_run,
-    read_log,
 )
 from ..analysis.metrics import compute_metrics, save_metrics
 from ..config import to_toml
@@ -452,9 +451,10 @@ class Experiment:
                 t = self.task(t, progress)
         wall = time.perf_counter() - wall0
         progress.close()
-        log = read_log(self.out_dir / LOG_DIRNAME)
         axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
-        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis)
+        # from the log on disk, read back in bounded chunks: a run's memory does not grow with its length
+        metrics = compute_metrics(self.out_dir / LOG_DIRNAME, cfg["task.settle_s"],
+                                  contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis)
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}
@@ -470,7 +470,6 @@ class Experiment:
             metrics["contact_at_s"] = float(self.phases.t_switch)
         metrics["tuning"] = setup.tuning_report(cfg)
         metrics["task_changes"] = task_changes(cfg)
-        self.log_data = log
         return metrics
 
 
@@ -526,8 +525,8 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     from ..analysis.figures import plot_run  # noqa: PLC0415 (heavy: matplotlib, only when a run is plotted)
 
     trip = next((e for e in metrics["safety_events"] if e["trip"]), None)
-    if len(ex.log_data["t"]):  # the overview always, the phase-3 plots once the circle began; a trip marked
-        plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"],
+    if ex.log.rows_written:  # the overview always, the phase-3 plots once the circle began; a trip marked
+        plot_run(out_dir / LOG_DIRNAME, out_dir, settle_s=cfg["task.settle_s"],
                  trip=None if trip is None else (trip["t"], trip["reason"]))
     progress.done(run_line(label, metrics))
     return RunResult(metrics, out_dir)

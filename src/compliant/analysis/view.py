@@ -1,0 +1,191 @@
+"""A bounded view of a log for plotting: the min/max envelope of each plotted series per bin.
+
+A figure is some 700 pixels wide; an hour at 250 Hz is 900 000 samples. `log_view`
+reads a log (a dict as `read_log` returns, or a log on disk, in chunks) and
+keeps, for each *bin* of consecutive rows, the first time, the last time and,
+of every plotted series (`SERIES`), its smallest and its largest value in the
+order they occurred. A line through those two points per bin covers exactly the
+band the full line covers in that bin, so every spike stays visible; a bin is a
+small fraction of a pixel column (`BINS` to `2 * BINS` bins over the run), so
+the figure looks like the one of every sample. Bins never straddle a phase
+change or, in phase 3, the start of the evaluation window (`settle_s` on the
+phase-3 clock): the dotted phase lines, the phase-3 clock and the travel plot's
+range and largest offset over the window are exact. The bins are built as the
+rows stream past (no need to know the log's length first): while there are
+more than `2 * BINS`, pairs of bins merge (the rows per bin double). A log of
+at most `2 * BINS` rows is kept whole (one row per bin, drawn as logged).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ConfigError
+from .log import PHASE_CIRCLE
+from .metrics import EULER_NAMES, wrap_angle
+from .stream import is_log_path, log_chunks, log_groups
+
+__all__ = ["LogView", "log_view", "BINS", "SERIES"]
+
+BINS = 2048  # at least this many bins over a run once it is decimated (~3 per pixel column of a figure)
+_XYZ = "xyz"
+
+
+def _series_of(groups) -> dict:
+    """Plotted series name -> (the log groups it needs, its values from a chunk), for the groups a log has."""
+    s = {}
+    if "e_pos" in groups:
+        s["e_pos_mm"] = (("e_pos",), lambda c: np.asarray(c["e_pos"]) * 1e3)
+    for g in ("f_e", "f_ref", "f_true", "p"):
+        for j in range(min(3, groups.get(g, 0))):
+            s[f"{g}_{_XYZ[j]}"] = ((g,), lambda c, g=g, j=j: np.asarray(c[g])[:, j])
+    if "euler_ref" in groups and "euler" in groups:
+        for j, name in enumerate(EULER_NAMES):
+            s[f"d_{name}"] = (("euler_ref", "euler"), lambda c, j=j: np.degrees(
+                wrap_angle(np.asarray(c["euler_ref"])[:, j] - np.asarray(c["euler"])[:, j])))
+    for j in range(groups.get("qd_hat", 0)):
+        s[f"qd_{j + 1}"] = (("qd_hat",), lambda c, j=j: np.asarray(c["qd_hat"])[:, j])
+    return s
+
+
+SERIES = ("e_pos_mm [mm]", "f_e_x/y/z, f_ref_x/y/z, f_true_x/y/z [N]", "p_x/y/z [m]",
+          "d_phi/theta/psi: wrap(euler_ref - euler) [deg]", "qd_1..k [rad/s]")  # what `log_view` keeps
+
+
+@dataclass
+class LogView:
+    """Rows of the envelope (`t`, `phase`, `series[name]`), the series at the log's first row (`first`)
+    and at its first phase-3 row (`first3`, None without phase 3); `rows` of the log, `width` rows per bin."""
+
+    t: np.ndarray
+    phase: np.ndarray
+    series: dict = field(default_factory=dict)
+    first: dict = field(default_factory=dict)
+    first3: dict | None = None
+    rows: int = 0
+    width: int = 1
+    settle_s: float | None = None
+
+    def __getitem__(self, name) -> np.ndarray:
+        return self.series[name]
+
+    def __contains__(self, name) -> bool:
+        return name in self.series
+
+
+class _Bins:
+    """The envelope as it is built: per bin, its key (segment, block), first row, times, phase and,
+    per series, min / max with the row each occurred at."""
+
+    def __init__(self, names, bins):
+        self.names, self.bins, self.width = list(names), int(bins), 1
+        self.done: list[dict] = []  # closed bins, in chunks
+        self.open: dict | None = None  # the last bin (rows of the next chunk may join it)
+        self.n_done = 0
+
+    def add(self, rec: dict) -> None:
+        """rec: per-row (or per-bin) records of consecutive rows, oldest first."""
+        if self.open is not None:
+            rec = {k: np.concatenate([self.open[k], v]) for k, v in rec.items()}
+        rec = _combine(rec, self.names, self.width)
+        n = len(rec["row0"])
+        self.open = {k: v[n - 1:] for k, v in rec.items()}
+        if n > 1:
+            self.done.append({k: v[:n - 1] for k, v in rec.items()})
+            self.n_done += n - 1
+        while self.n_done + 1 > 2 * self.bins:  # too many: double the rows per bin and merge
+            self.width *= 2
+            allb = _combine(self.all(), self.names, self.width)
+            n = len(allb["row0"])
+            self.done = [{k: v[:n - 1] for k, v in allb.items()}]
+            self.open = {k: v[n - 1:] for k, v in allb.items()}
+            self.n_done = n - 1
+            if n == allb["seg"][-1] - allb["seg"][0] + 1:  # one bin a segment: nothing left to merge
+                break
+
+    def all(self) -> dict:
+        parts = self.done + ([self.open] if self.open is not None else [])
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _combine(rec: dict, names, width: int) -> dict:
+    """Merge consecutive records with the same (segment, row0 // width) into one bin each."""
+    blk = rec["row0"] // width
+    new = np.r_[True, (rec["seg"][1:] != rec["seg"][:-1]) | (blk[1:] != blk[:-1])]
+    if new.all():
+        return rec
+    starts = np.flatnonzero(new)
+    ends = np.r_[starts[1:], len(new)] - 1
+    out = {"row0": rec["row0"][starts], "seg": rec["seg"][starts], "phase": rec["phase"][starts],
+           "t0": rec["t0"][starts], "t1": rec["t1"][ends]}
+    group = np.cumsum(new) - 1
+    big = np.iinfo(np.int64).max
+    for s in names:
+        for ext, red in (("min", np.fmin), ("max", np.fmax)):
+            v, i = rec[f"{s}:{ext}"], rec[f"{s}:i{ext}"]
+            g = red.reduceat(v, starts)
+            hit = np.where(v == g[group], i, big)  # the earliest row at the extreme (NaN: none)
+            gi = np.minimum.reduceat(hit, starts)
+            out[f"{s}:{ext}"], out[f"{s}:i{ext}"] = g, np.where(gi == big, out["row0"], gi)
+    return out
+
+
+def log_view(log, settle_s: float | None = None, bins: int = BINS) -> LogView:
+    """The envelope view of `log` (dict or log on disk, read in chunks; see the module doc)."""
+    if isinstance(log, LogView):
+        return log
+    if not is_log_path(log) and not isinstance(log, Mapping):
+        raise ConfigError(f"a log is a dict group -> array or a log directory, got {type(log).__name__}")
+    groups = log_groups(log)
+    for g in ("t", "phase"):
+        if g not in groups:
+            raise ConfigError(f"log has no column {g!r} to plot; columns: {sorted(groups)}")
+    series = _series_of(groups)
+    need = ["t", "phase"] + sorted({g for gs, _ in series.values() for g in gs})
+    b = _Bins(series, bins)
+    first, first3 = {}, None
+    row, seg, label_prev, t3 = 0, -1, None, None
+    settle = 0.0 if settle_s is None else float(settle_s)
+    for c in log_chunks(log, need):
+        t = np.asarray(c["t"], dtype=float)
+        n = t.size
+        if not n:
+            continue
+        phase = np.asarray(c["phase"])
+        vals = {s: np.asarray(f(c), dtype=float) for s, (_, f) in series.items()}
+        circle = phase == PHASE_CIRCLE
+        if t3 is None and circle.any():
+            i = np.flatnonzero(circle)[0]
+            t3 = t[i]
+            first3 = {s: float(v[i]) for s, v in vals.items()}
+        if row == 0:
+            first = {s: float(v[0]) for s, v in vals.items()}
+        settled = circle & ((t - t3) >= settle - 1e-9) if t3 is not None else np.zeros(n, bool)
+        label = phase.astype(np.int64) * 2 + settled
+        change = np.r_[label_prev is None or label[0] != label_prev, label[1:] != label[:-1]]
+        segs = seg + np.cumsum(change)
+        seg, label_prev = int(segs[-1]), label[-1]
+        rows = np.arange(row, row + n, dtype=np.int64)
+        rec = {"row0": rows, "seg": segs, "phase": phase, "t0": t, "t1": t}
+        for s, v in vals.items():
+            rec[f"{s}:min"] = rec[f"{s}:max"] = v
+            rec[f"{s}:imin"] = rec[f"{s}:imax"] = rows
+        b.add(rec)
+        row += n
+    if row == 0:
+        return LogView(np.zeros(0), np.zeros(0, np.int8), {s: np.zeros(0) for s in series}, {}, None, 0, 1, settle_s)
+    a = b.all()
+    if b.width == 1:  # every row, as logged
+        return LogView(a["t0"], a["phase"], {s: a[f"{s}:min"] for s in series}, first, first3, row, 1, settle_s)
+    # two points a bin, the extremes in the order they occurred, at the bin's first and last time
+    t = np.stack([a["t0"], a["t1"]], axis=1).ravel()
+    phase = np.repeat(a["phase"], 2)
+    out = {}
+    for s in series:
+        lo, hi = a[f"{s}:min"], a[f"{s}:max"]
+        min_first = a[f"{s}:imin"] <= a[f"{s}:imax"]
+        out[s] = np.stack([np.where(min_first, lo, hi), np.where(min_first, hi, lo)], axis=1).ravel()
+    return LogView(t, phase, out, first, first3, row, b.width, settle_s)
