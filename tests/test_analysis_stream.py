@@ -1,5 +1,6 @@
 """A log read back in bounded chunks: exact metrics, bounded memory, envelope figures, streamed export."""
 
+import io
 import tracemalloc
 
 import numpy as np
@@ -171,12 +172,13 @@ def test_long_log_figures_draw_the_min_max_envelope_and_keep_every_spike(tmp_pat
     assert y.max() == e.max() == 50.0 and y.min() == e.min()  # the spike and the extremes are drawn
     # every pixel-sized stretch of time: the envelope spans exactly what the samples span
     tc = log["t"][c] - t3
-    for lo in np.linspace(0, tc[-1], 13)[:-1]:
-        hi = lo + 3.0
+    assert v.width * DT < 1.1  # ~256 bins: under a second each
+    for lo in np.linspace(0, tc[-1] - 6.0, 13):
+        hi = lo + 6.0
         inb = (tc >= lo) & (tc < hi)
-        sel = (x >= lo + 1.0) & (x < hi - 1.0)  # well inside: bins are ~0.4 s
+        sel = (x >= lo + 1.5) & (x < hi - 1.5)  # well inside: points of bins within [lo, hi)
         assert e[inb].min() <= y[sel].min() and y[sel].max() <= e[inb].max()
-        inner = (tc >= lo + 1.0) & (tc < hi - 1.0)
+        inner = (tc >= lo + 1.5) & (tc < hi - 1.5)
         assert y[(x >= lo + 0.3) & (x < hi - 0.3)].max() >= e[inner].max()
     # the travel note (range and largest offset over the window) is the exact one
     lines = _lines(monkeypatch, lambda: figures.plot_normal_travel(v, tmp_path / "y.png", settle_s=1.0))
@@ -207,7 +209,10 @@ def test_streamed_export_writes_what_the_whole_log_gives(tmp_path):
     head, *rows = csv.read_text().splitlines()
     assert head.split(",") == list(flat)
     assert len(rows) == len(log["t"])
-    np.testing.assert_array_equal(np.loadtxt(csv, delimiter=",", skiprows=1), np.column_stack(list(flat.values())))
+    whole = io.StringIO()  # what the export wrote from the whole log before it streamed
+    np.savetxt(whole, np.column_stack([a.astype(float) for a in flat.values()]), delimiter=",",
+               fmt=["%d" if k == "phase" else "%.15g" for k in flat])
+    assert csv.read_text() == ",".join(flat) + "\n" + whole.getvalue()
     m = loadmat(export(tmp_path / "run", "mat"))
     whole = read_log(d)
     for k, a in whole.items():

@@ -56,13 +56,14 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
 from .log import PHASE_APPROACH, PHASE_BIAS, PHASE_CIRCLE
-from .stream import ExactMedian, PairwiseSum, log_chunks, log_groups
+from .stream import CHUNK_ROWS, ExactMedian, PairwiseSum, log_chunks, log_groups
 
 __all__ = ["compute_metrics", "abs_stats", "circle_radius_error", "wrap_angle",
            "save_metrics", "load_metrics", "EULER_NAMES", "DEFAULT_CONTACT_LOSS_N", "DEPRECATED_KEYS"]
@@ -142,7 +143,7 @@ _PREFIX_GROUPS = ("t", "phase", "p", "p_ref", "f_true")  # what the approach met
 
 
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
-                    contact_axis: int | None = None, normal_axis=None) -> dict:
+                    contact_axis: int | None = None, normal_axis=None, feed=()) -> dict:
     """Metrics of one run from its log: a dict group name -> array (as `read_log` returns) or a log on disk.
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
@@ -152,10 +153,12 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     angles in degrees. `normal_axis` (3,): the direction the `tip_y_*` figures measure along
     (a scenario's force axis at the start of its path); None: the y axis of W (the thesis's).
 
-    The log is read in bounded chunks (`stream.log_chunks`), three times: counts and extremes, then
-    the sums of the means, then the squared deviations of the std, each sum in NumPy's own pairwise
-    order (`stream.PairwiseSum`), so the figures are NumPy's batch ones to the last bit and the memory
-    does not grow with the log. The approach metrics read the rows before the first phase after the
+    The log is read once, in bounded chunks (`stream.log_chunks`): counts and extremes as it goes,
+    while the window's values of each statistic go to scratch files (8 bytes a sample each, deleted at
+    the end); the sums of the means, then the squared deviations of the std, are taken from those in
+    chunks, each in NumPy's own pairwise order (`stream.PairwiseSum`), so the figures are NumPy's batch
+    ones to the last bit and the memory does not grow with the log. `feed`: other readers of the same
+    pass (objects with `groups` and `feed(chunk)`, such as `view.ViewBuilder`), so the log is read once. The approach metrics read the rows before the first phase after the
     approach (identification and approach), kept in memory: bounded by those phases, not by the run.
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
@@ -172,24 +175,22 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
         if k and groups[name] < k:
             raise ShapeError(f"log column {name!r} must be (N, {k}), got width {groups[name]}")
     axis = None if normal_axis is None else np.asarray(normal_axis, float)
-    w = _Window(settle_s, contact_loss_n, contact_axis, axis)
     prefix = {k: [] for k in _PREFIX_GROUPS if k in groups}
     in_prefix = True
-    for c in log_chunks(log, _METRIC_GROUPS + (("p_ref",) if "p_ref" in groups else ())):
-        w.count(c)
-        if in_prefix:  # identification and approach: up to the first row of a later phase
-            later = np.flatnonzero((c["phase"] != PHASE_BIAS) & (c["phase"] != PHASE_APPROACH))
-            end = later[0] if later.size else len(c["t"])
-            for k in prefix:
-                prefix[k].append(np.array(c[k][:end]))
-            in_prefix = not later.size
-    w.start_sums()
-    if w.n_w:
-        for c in log_chunks(log, _METRIC_GROUPS):
-            w.sums(c)
-        w.start_deviations()
-        for c in log_chunks(log, ("t", "phase", "e_pos", "e_f")):
-            w.deviations(c)
+    with tempfile.TemporaryDirectory(prefix="compliant-metrics-") as scratch:
+        w = _Window(settle_s, contact_loss_n, contact_axis, axis, Path(scratch))
+        extra = tuple(g for f in feed for g in f.groups)
+        for c in log_chunks(log, _METRIC_GROUPS + (("p_ref",) if "p_ref" in groups else ()) + extra):
+            w.count(c)
+            for f in feed:
+                f.feed(c)
+            if in_prefix:  # identification and approach: up to the first row of a later phase
+                later = np.flatnonzero((c["phase"] != PHASE_BIAS) & (c["phase"] != PHASE_APPROACH))
+                end = later[0] if later.size else len(c["t"])
+                for k in prefix:
+                    prefix[k].append(np.array(c[k][:end]))
+                in_prefix = not later.size
+        w.reduce()
     out = w.result()
     out["approach"] = approach_metrics({k: np.concatenate(v) for k, v in prefix.items()})
     for old, new in DEPRECATED_KEYS.items():  # the old names, for one release
@@ -207,15 +208,18 @@ _SCALE_DEG = 180.0 / np.pi
 
 
 class _Window:
-    """The evaluation-window statistics of `compute_metrics`, fed chunk by chunk in three passes.
+    """The evaluation-window statistics of `compute_metrics`: fed chunk by chunk (`count`), then `reduce`.
 
     Each statistic is the batch formula's: `abs_stats` takes `a = |e| * scale` over the window, and
     `a.max()`, `a.mean() = sum(a) / n`, `a.std() = sqrt(sum((a - mean)^2) / n)`, the sums NumPy's
     pairwise ones (`PairwiseSum`); `contact_lost_s` sums the durations of the window's samples below
-    the contact-loss force, each the step to the next sample (the last: the median step).
+    the contact-loss force, each the step to the next sample (the last: the median step). The values
+    summed are written to one scratch file each in `scratch` as they come and read back in chunks.
     """
 
-    def __init__(self, settle_s, contact_loss_n, contact_axis, axis):
+    _NAMES = ("pos", "f") + EULER_NAMES
+
+    def __init__(self, settle_s, contact_loss_n, contact_axis, axis, scratch: Path):
         self.settle_s, self.thr, self.contact_axis, self.axis = float(settle_s), contact_loss_n, contact_axis, axis
         self.n = 0
         self.t_first = self.t_last = None
@@ -223,14 +227,15 @@ class _Window:
         self.t3 = self.y3 = None
         self.n_w = 0
         self.window = None  # [t first, t last] of the window
-        self.max = {"pos": -np.inf, "f": -np.inf, "phi": -np.inf, "theta": -np.inf, "psi": -np.inf}
-        self.nanmax = dict.fromkeys(self.max, False)
+        self.max = dict.fromkeys(self._NAMES, -np.inf)
+        self.nanmax = dict.fromkeys(self._NAMES, False)
         self.y_min, self.y_max, self.y_off = np.inf, -np.inf, -np.inf
         self.n_lost = 0
         self._t_prev = None      # the previous chunk's last t (time steps across chunks)
         self._lost_prev = False  # whether the previous chunk's last sample is a lost-contact window sample
+        self._paths = {name: scratch / name for name in self._NAMES + ("lost",)}
+        self._files = {name: open(p, "wb") for name, p in self._paths.items()}  # noqa: SIM115 (closed in reduce)
 
-    # -------------------------------------------------------------- pieces shared by the passes
     def _mask(self, c):
         """The window (phase 3 from settle_s after its first sample) of chunk c; sets t3 on the way."""
         circle = c["phase"] == PHASE_CIRCLE
@@ -238,9 +243,8 @@ class _Window:
         if self.t3 is None and circle.any():
             i = np.flatnonzero(circle)[0]
             self.t3 = t[i]
-            p = np.asarray(c["p"])[i] if "p" in c else None
-            if p is not None:
-                self.y3 = p[1] if self.axis is None else (p[None, :3] @ self.axis)[0]
+            p = np.asarray(c["p"])[i]
+            self.y3 = p[1] if self.axis is None else (p[None, :3] @ self.axis)[0]
         if self.t3 is None:
             return np.zeros(t.shape, bool), t
         return circle & (t >= self.t3 + self.settle_s - 1e-9), t
@@ -249,10 +253,9 @@ class _Window:
         """name -> |e| * scale over the window samples of chunk c (the arrays abs_stats makes)."""
         out = {"pos": np.abs(np.asarray(c["e_pos"], dtype=float)[m]) * 1e3,
                "f": np.abs(np.asarray(c["e_f"], dtype=float)[m]) * 1.0}
-        if "euler" in c:
-            d = wrap_angle(np.asarray(c["euler_ref"])[m][:, :3] - np.asarray(c["euler"])[m][:, :3])
-            for j, name in enumerate(EULER_NAMES):
-                out[name] = np.abs(np.asarray(d[:, j], dtype=float)) * _SCALE_DEG
+        d = wrap_angle(np.asarray(c["euler_ref"])[m][:, :3] - np.asarray(c["euler"])[m][:, :3])
+        for j, name in enumerate(EULER_NAMES):
+            out[name] = np.abs(np.asarray(d[:, j], dtype=float)) * _SCALE_DEG
         return out
 
     def _lost(self, c, m):
@@ -262,7 +265,9 @@ class _Window:
         lost[m] = f < self.thr
         return lost
 
-    # -------------------------------------------------------------- pass 1: counts and extremes
+    def _spill(self, name, a) -> None:
+        self._files[name].write(np.ascontiguousarray(a, dtype=float).tobytes())
+
     def count(self, c) -> None:
         t = c["t"].astype(float)
         if t.size == 0:
@@ -270,7 +275,9 @@ class _Window:
         if self.t_first is None:
             self.t_first = t[0]
         self.steps.add(np.diff(t) if self._t_prev is None else np.diff(np.r_[self._t_prev, t]))
-        self._t_prev = t[-1]
+        if self._lost_prev:  # the previous chunk's last sample lasted until this chunk's first
+            self._spill("lost", [t[0] - self._t_prev])
+        self._t_prev, self._lost_prev = t[-1], False
         self.t_last = t[-1]
         self.n += t.size
         m, t = self._mask(c)
@@ -285,44 +292,42 @@ class _Window:
             if np.isnan(mx):
                 self.nanmax[name] = True
             self.max[name] = max(self.max[name], mx)
+            self._spill(name, a)
         p = np.asarray(c["p"])[m]
         py = p[:, 1] if self.axis is None else p @ self.axis
         self.y_min, self.y_max = min(self.y_min, py.min()), max(self.y_max, py.max())
         self.y_off = max(self.y_off, np.abs(py - self.y3).max())
-        self.n_lost += int(self._lost(c, m).sum())
-
-    # -------------------------------------------------------------- pass 2: the means' sums, contact lost
-    def start_sums(self) -> None:
-        self.sum = {name: PairwiseSum(self.n_w) for name in self.max}
-        self.sum_lost = PairwiseSum(self.n_lost)
-        self.t3, self._t_prev, self._lost_prev = None, None, False
-
-    def sums(self, c) -> None:
-        m, t = self._mask(c)
-        for name, a in self._abs(c, m).items():
-            self.sum[name].add(a)
-        if t.size == 0:
-            return
         lost = self._lost(c, m)
-        if self._lost_prev:  # the previous chunk's last sample lasted until this chunk's first
-            self.sum_lost.add([t[0] - self._t_prev])
-        self.sum_lost.add(np.diff(t)[lost[:-1]])
-        self._t_prev, self._lost_prev = t[-1], bool(lost[-1])
+        self.n_lost += int(lost.sum())
+        self._spill("lost", np.diff(t)[lost[:-1]])  # each lost sample lasts until the next one
+        self._lost_prev = bool(lost[-1])
 
-    # -------------------------------------------------------------- pass 3: squared deviations (std)
-    def start_deviations(self) -> None:
+    def _read(self, name):
+        """The spilled values of `name`, in chunks."""
+        with open(self._paths[name], "rb") as fh:
+            while (a := np.fromfile(fh, dtype=float, count=CHUNK_ROWS)).size:
+                yield a
+
+    def reduce(self) -> None:
+        """The means (one read of the spilled values) and the std's deviations (a second)."""
         if self._lost_prev:  # the log's last sample counts for the median step (one sample: 0)
-            self.sum_lost.add([self.steps.value if self.n > 1 else 0.0])
-        self.mean = {name: s.value / self.n_w for name, s in self.sum.items()}
-        self.dev = {name: PairwiseSum(self.n_w) for name in ("pos", "f")}
-        self.t3 = None
-
-    def deviations(self, c) -> None:
-        m, _ = self._mask(c)
-        a = self._abs(c, m)
+            self._spill("lost", [self.steps.value if self.n > 1 else 0.0])
+        for fh in self._files.values():
+            fh.close()
+        sums = {name: PairwiseSum(self.n_w) for name in self._NAMES}
+        sums["lost"] = PairwiseSum(self.n_lost)
+        for name, s in sums.items():
+            for a in self._read(name):
+                s.add(a)
+        self.sum_lost = sums.pop("lost")
+        self.mean = {name: s.value / self.n_w for name, s in sums.items()} if self.n_w else {}
+        self.dev = {}
         for name in ("pos", "f"):
-            x = a[name] - self.mean[name]
-            self.dev[name].add(x * x)
+            d = PairwiseSum(self.n_w)
+            for a in self._read(name):
+                x = a - self.mean[name]
+                d.add(x * x)
+            self.dev[name] = d
 
     # -------------------------------------------------------------- the result
     def _stats(self, name, std=True) -> dict:

@@ -12,8 +12,9 @@ change or, in phase 3, the start of the evaluation window (`settle_s` on the
 phase-3 clock): the dotted phase lines, the phase-3 clock and the travel plot's
 range and largest offset over the window are exact. The bins are built as the
 rows stream past (no need to know the log's length first): while there are
-more than `2 * BINS`, pairs of bins merge (the rows per bin double). A log of
-at most `2 * BINS` rows is kept whole (one row per bin, drawn as logged).
+more than `2 * BINS`, pairs of bins merge (the rows per bin double); at the end
+they merge to about `BINS` (the same number of points whatever the length). A
+log of at most `2 * BINS` rows is kept whole (one row per bin, drawn as logged).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .log import PHASE_CIRCLE
 from .metrics import EULER_NAMES, wrap_angle
 from .stream import is_log_path, log_chunks, log_groups
 
-__all__ = ["LogView", "log_view", "BINS", "SERIES"]
+__all__ = ["LogView", "ViewBuilder", "log_view", "BINS", "SERIES"]
 
 BINS = 2048  # at least this many bins over a run once it is decimated (~3 per pixel column of a figure)
 _XYZ = "xyz"
@@ -133,59 +134,84 @@ def _combine(rec: dict, names, width: int) -> dict:
     return out
 
 
+class ViewBuilder:
+    """`log_view` fed chunk by chunk (`feed`), for a reader that already goes through the log (the
+    runner's metrics pass, `metrics.compute_metrics(..., feed=...)`); `groups` are the ones it needs."""
+
+    def __init__(self, groups, settle_s: float | None = None, bins: int = BINS):
+        for g in ("t", "phase"):
+            if g not in groups:
+                raise ConfigError(f"log has no column {g!r} to plot; columns: {sorted(groups)}")
+        self.series = _series_of(groups)
+        self.groups = ["t", "phase"] + sorted({g for gs, _ in self.series.values() for g in gs})
+        self.settle_s, self.bins = settle_s, int(bins)
+        self._b = _Bins(self.series, bins)
+        self._first, self._first3 = {}, None
+        self._row, self._seg, self._label, self._t3 = 0, -1, None, None
+
+    @classmethod
+    def of(cls, log, settle_s: float | None = None, bins: int = BINS) -> ViewBuilder:
+        """A builder for the groups `log` (a dict or a log on disk) has."""
+        return cls(log_groups(log), settle_s, bins)
+
+    def feed(self, c) -> None:
+        t = np.asarray(c["t"], dtype=float)
+        n = t.size
+        if not n:
+            return
+        phase = np.asarray(c["phase"])
+        vals = {s: np.asarray(f(c), dtype=float) for s, (_, f) in self.series.items()}
+        circle = phase == PHASE_CIRCLE
+        if self._t3 is None and circle.any():
+            i = np.flatnonzero(circle)[0]
+            self._t3 = t[i]
+            self._first3 = {s: float(v[i]) for s, v in vals.items()}
+        if self._row == 0:
+            self._first = {s: float(v[0]) for s, v in vals.items()}
+        settle = 0.0 if self.settle_s is None else float(self.settle_s)
+        settled = circle & ((t - self._t3) >= settle - 1e-9) if self._t3 is not None else np.zeros(n, bool)
+        label = phase.astype(np.int64) * 2 + settled
+        change = np.r_[self._label is None or label[0] != self._label, label[1:] != label[:-1]]
+        segs = self._seg + np.cumsum(change)
+        self._seg, self._label = int(segs[-1]), label[-1]
+        rows = np.arange(self._row, self._row + n, dtype=np.int64)
+        rec = {"row0": rows, "seg": segs, "phase": phase, "t0": t, "t1": t}
+        for s, v in vals.items():
+            rec[f"{s}:min"] = rec[f"{s}:max"] = v
+            rec[f"{s}:imin"] = rec[f"{s}:imax"] = rows
+        self._b.add(rec)
+        self._row += n
+
+    def view(self) -> LogView:
+        series, row, b = self.series, self._row, self._b
+        if row == 0:
+            return LogView(np.zeros(0), np.zeros(0, np.int8), {s: np.zeros(0) for s in series}, {}, None, 0, 1,
+                           self.settle_s)
+        a = b.all()
+        if b.width == 1:  # every row, as logged
+            return LogView(a["t0"], a["phase"], {s: a[f"{s}:min"] for s in series}, self._first, self._first3,
+                           row, 1, self.settle_s)
+        # about `bins` bins whatever the length (the doubling leaves 1-2x that): rows per bin need not be a power of 2
+        width = max(b.width, -(-row // self.bins))
+        a = _combine(a, series, width)
+        # two points a bin, the extremes in the order they occurred, at the bin's first and last time
+        t = np.stack([a["t0"], a["t1"]], axis=1).ravel()
+        phase = np.repeat(a["phase"], 2)
+        out = {}
+        for s in series:
+            lo, hi = a[f"{s}:min"], a[f"{s}:max"]
+            min_first = a[f"{s}:imin"] <= a[f"{s}:imax"]
+            out[s] = np.stack([np.where(min_first, lo, hi), np.where(min_first, hi, lo)], axis=1).ravel()
+        return LogView(t, phase, out, self._first, self._first3, row, width, self.settle_s)
+
+
 def log_view(log, settle_s: float | None = None, bins: int = BINS) -> LogView:
     """The envelope view of `log` (dict or log on disk, read in chunks; see the module doc)."""
     if isinstance(log, LogView):
         return log
     if not is_log_path(log) and not isinstance(log, Mapping):
         raise ConfigError(f"a log is a dict group -> array or a log directory, got {type(log).__name__}")
-    groups = log_groups(log)
-    for g in ("t", "phase"):
-        if g not in groups:
-            raise ConfigError(f"log has no column {g!r} to plot; columns: {sorted(groups)}")
-    series = _series_of(groups)
-    need = ["t", "phase"] + sorted({g for gs, _ in series.values() for g in gs})
-    b = _Bins(series, bins)
-    first, first3 = {}, None
-    row, seg, label_prev, t3 = 0, -1, None, None
-    settle = 0.0 if settle_s is None else float(settle_s)
-    for c in log_chunks(log, need):
-        t = np.asarray(c["t"], dtype=float)
-        n = t.size
-        if not n:
-            continue
-        phase = np.asarray(c["phase"])
-        vals = {s: np.asarray(f(c), dtype=float) for s, (_, f) in series.items()}
-        circle = phase == PHASE_CIRCLE
-        if t3 is None and circle.any():
-            i = np.flatnonzero(circle)[0]
-            t3 = t[i]
-            first3 = {s: float(v[i]) for s, v in vals.items()}
-        if row == 0:
-            first = {s: float(v[0]) for s, v in vals.items()}
-        settled = circle & ((t - t3) >= settle - 1e-9) if t3 is not None else np.zeros(n, bool)
-        label = phase.astype(np.int64) * 2 + settled
-        change = np.r_[label_prev is None or label[0] != label_prev, label[1:] != label[:-1]]
-        segs = seg + np.cumsum(change)
-        seg, label_prev = int(segs[-1]), label[-1]
-        rows = np.arange(row, row + n, dtype=np.int64)
-        rec = {"row0": rows, "seg": segs, "phase": phase, "t0": t, "t1": t}
-        for s, v in vals.items():
-            rec[f"{s}:min"] = rec[f"{s}:max"] = v
-            rec[f"{s}:imin"] = rec[f"{s}:imax"] = rows
-        b.add(rec)
-        row += n
-    if row == 0:
-        return LogView(np.zeros(0), np.zeros(0, np.int8), {s: np.zeros(0) for s in series}, {}, None, 0, 1, settle_s)
-    a = b.all()
-    if b.width == 1:  # every row, as logged
-        return LogView(a["t0"], a["phase"], {s: a[f"{s}:min"] for s in series}, first, first3, row, 1, settle_s)
-    # two points a bin, the extremes in the order they occurred, at the bin's first and last time
-    t = np.stack([a["t0"], a["t1"]], axis=1).ravel()
-    phase = np.repeat(a["phase"], 2)
-    out = {}
-    for s in series:
-        lo, hi = a[f"{s}:min"], a[f"{s}:max"]
-        min_first = a[f"{s}:imin"] <= a[f"{s}:imax"]
-        out[s] = np.stack([np.where(min_first, lo, hi), np.where(min_first, hi, lo)], axis=1).ravel()
-    return LogView(t, phase, out, first, first3, row, b.width, settle_s)
+    vb = ViewBuilder.of(log, settle_s, bins)
+    for c in log_chunks(log, vb.groups):
+        vb.feed(c)
+    return vb.view()

@@ -40,6 +40,7 @@ from ..analysis.log import (
     looks_like_run,
 )
 from ..analysis.metrics import compute_metrics, save_metrics
+from ..analysis.view import ViewBuilder
 from ..config import to_toml
 from ..control.backend import make_terms
 from ..errors import ConfigError
@@ -452,9 +453,13 @@ class Experiment:
         wall = time.perf_counter() - wall0
         progress.close()
         axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
-        # from the log on disk, read back in bounded chunks: a run's memory does not grow with its length
-        metrics = compute_metrics(self.out_dir / LOG_DIRNAME, cfg["task.settle_s"],
-                                  contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis)
+        # from the log on disk, read back once in bounded chunks (the figures' view in the same pass):
+        # a run's memory does not grow with its length
+        log_dir = self.out_dir / LOG_DIRNAME
+        view = ViewBuilder.of(log_dir, cfg["task.settle_s"])
+        metrics = compute_metrics(log_dir, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"],
+                                  normal_axis=axis, feed=(view,))
+        self.view = view.view()  # bounded: a few thousand points a series
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}
@@ -526,7 +531,7 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
 
     trip = next((e for e in metrics["safety_events"] if e["trip"]), None)
     if ex.log.rows_written:  # the overview always, the phase-3 plots once the circle began; a trip marked
-        plot_run(out_dir / LOG_DIRNAME, out_dir, settle_s=cfg["task.settle_s"],
+        plot_run(ex.view, out_dir, settle_s=cfg["task.settle_s"],
                  trip=None if trip is None else (trip["t"], trip["reason"]))
     progress.done(run_line(label, metrics))
     return RunResult(metrics, out_dir)
