@@ -343,3 +343,22 @@ def test_benchmark_scripts_keep_their_cli(script, argv, tmp_path, capsys):
     data = json.loads(out.read_text())
     assert "meta" in data and data["rows"]
     assert "floor" in capsys.readouterr().out
+
+
+def test_memory_length_row_is_a_ratio_of_fresh_runs_with_its_targets(monkeypatch):
+    calls = []
+
+    def fake(name, overrides=(), trace=False, timeout_s=0.0, beyond=None):
+        calls.append((tuple(overrides), beyond))
+        n = len(calls)
+        return {"sim_time_s": 45.0 * n, "peak_rss_mb": 250.0 + 10 * n, "rss_after_import_mb": 190.0,
+                "end_of_run_s": 2.0 * n, "wall_s": 60.0 * n, "log_on_disk_mb": 4.0 * n}
+    monkeypatch.setattr(memory, "measure", fake)
+    sec = memory.lengths()
+    assert [r["length_s"] for r in sec["rows"]] == [46, 300, 1800] and len(calls) == 3
+    assert calls[0] == ((), None) and calls[2][1]["task.max_time_s"] > 600  # the long run goes past the schema
+    assert sec["rss_ratio"] == pytest.approx(280.0 / 260.0) and sec["longest_end_of_run_s"] == 6.0
+    tg = {t["metric"]: t for t in report.targets({"sections": {"memory_length": sec}})}
+    assert tg["peak RSS longest / shortest run"]["passed"] is True
+    assert tg["end of run after 135 s simulated"]["passed"] is True
+    assert "largest / smallest peak RSS 1.077" in "\n".join(report._memory_length_section(sec))

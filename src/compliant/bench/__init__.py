@@ -17,7 +17,12 @@ link            robot-link HMAC tag and check per datagram                  unta
 end_to_end      real-time factor of task1/task2-parallel, time shares        (targets)
 scenarios       wall time per control period, UR5 and Panda scenarios          task1-parallel (RX160 pair)
 memory          peak RSS (and tracemalloc peak) of one run, subprocess       --
+memory_length   peak RSS of task2-parallel at ~46, 300, 1800 s simulated:    the shortest run
+                max / min (target <= 1.10); end-of-run time of the longest
 ==============  ==========================================================  ==============
+
+`memory_length` takes tens of minutes (the 1800 s run): it runs only when asked
+(`--only memory_length`), never by default.
 
 `run()` returns one dict (meta, settings, sections, targets); `format_report`
 renders it as text. Quick mode keeps the whole run near a minute, full near
@@ -37,6 +42,7 @@ from .markdown import to_markdown
 from .report import format_report, targets
 
 SECTIONS = ("kinematics", "dynamics", "control", "cell", "link", "end_to_end", "scenarios", "memory")
+LONG_SECTIONS = ("memory_length",)  # only when asked for by name
 
 
 def _progress(enabled: bool):
@@ -60,9 +66,9 @@ def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None
     every end-to-end, scenarios and memory run (for short test runs); memory_trace: tracemalloc in the memory
     run (default: full mode only).
     """
-    unknown = [s for s in sections if s not in SECTIONS]
+    unknown = [s for s in sections if s not in SECTIONS + LONG_SECTIONS]
     if unknown:
-        raise ConfigError(f"unknown bench section(s) {unknown}; valid: {', '.join(SECTIONS)}")
+        raise ConfigError(f"unknown bench section(s) {unknown}; valid: {', '.join(SECTIONS + LONG_SECTIONS)}")
     st = settings if settings is not None else (timing.QUICK if quick else timing.FULL)
     exps = tuple(experiments) if experiments is not None else end_to_end.EXPERIMENTS
     trace = (not quick) if memory_trace is None else bool(memory_trace)
@@ -79,8 +85,9 @@ def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None
         "end_to_end": lambda: end_to_end.run(quick, exps, overrides, progress=say),
         "scenarios": lambda: scenarios.run(quick, overrides=overrides, progress=say),
         "memory": lambda: memory.measure(exps[-1], overrides, trace),
+        "memory_length": lambda: memory.lengths(progress=say),
     }
-    for name in SECTIONS:
+    for name in SECTIONS + LONG_SECTIONS:
         if name not in sections:
             continue
         if say:
@@ -116,4 +123,4 @@ def main(quick: bool = False, json_path=None, markdown_path=None, sections=SECTI
     return 1 if res["errors"] else 0
 
 
-__all__ = ["SECTIONS", "run", "main", "format_report", "targets"]
+__all__ = ["SECTIONS", "LONG_SECTIONS", "run", "main", "format_report", "targets"]

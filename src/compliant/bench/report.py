@@ -49,7 +49,15 @@ def targets(res: dict) -> list[dict]:
             lim = sc["targets_x_floor"].get(run["experiment"])
             if lim is not None:
                 out.append(_target(run["experiment"], f"us per period / {sc['floor']}", run["x_floor"], lim, "x", "<="))
+    ml = res.get("sections", {}).get("memory_length")
+    if ml:  # a run's peak memory independent of its length; the longest run's end-of-run work in seconds
+        out.append(_target(ml["experiment"], "peak RSS longest / shortest run", ml["rss_ratio"], ml["target_ratio"], "x", "<="))
+        out.append(_target(ml["experiment"], f"end of run after {ml['rows'][-1]['sim_time_s']:.0f} s simulated",
+                           ml["longest_end_of_run_s"], END_OF_RUN_TARGET_S, "s", "<"))
     return out
+
+
+END_OF_RUN_TARGET_S = 10.0  # metrics and figures of the 1800 s run
 
 
 BUILD_SUBJECT = "cell from a URDF arm with meshes"
@@ -187,6 +195,15 @@ def _memory_section(sec: dict) -> list[str]:
     return lines
 
 
+def _memory_length_section(sec: dict) -> list[str]:
+    lines = [f"Peak memory against run length ({sec['experiment']}, {sec['method']})"]
+    for r in sec["rows"]:
+        lines.append(f"  ~{r['length_s']:>5d} s: {r['sim_time_s']:7.1f} s simulated, peak RSS {r['peak_rss_mb']:5.0f} MB, "
+                     f"end of run (metrics, figures) {r['end_of_run_s']:5.1f} s, log on disk {r['log_on_disk_mb']:.1f} MB")
+    lines.append(f"  largest / smallest peak RSS {sec['rss_ratio']:.3f} (target <= {sec['target_ratio']:g})")
+    return lines
+
+
 def format_report(res: dict) -> str:
     m = res["meta"]
     libs = ", ".join(f"{k} {v}" for k, v in m["libraries"].items() if v)
@@ -226,6 +243,8 @@ def format_report(res: dict) -> str:
         lines += _scenarios_section(S["scenarios"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
+    if "memory_length" in S:
+        lines += _memory_length_section(S["memory_length"]) + [""]
     tg = res.get("targets", [])
     if tg:
         n_pass = sum(1 for x in tg if x["passed"])
