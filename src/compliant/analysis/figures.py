@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -95,8 +96,12 @@ def _finish(fig, axes, path, settle_s, title, trip=None, t_trip_axis=None, xlabe
         axes[0].legend(loc="best", fontsize="small")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    with matplotlib.rc_context({"agg.path.chunksize": AGG_CHUNK}):  # the rasteriser's memory: bounded by a chunk
+        fig.savefig(path, dpi=110)
     return path
+
+
+AGG_CHUNK = 1000  # vertices per piece Agg rasterises a line in (a taller envelope otherwise costs it ~10 MB more)
 
 
 def _trip_in_phase3(runs, trip):
