@@ -69,12 +69,14 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from .log import PHASE_APPROACH, PHASE_CIRCLE
+from .log import PHASE_APPROACH, PHASE_BIAS, PHASE_CIRCLE
+from .stream import CHUNK_ROWS, ExactMedian, PairwiseSum, log_chunks, log_groups
 
 __all__ = ["compute_metrics", "abs_stats", "circle_radius_error", "wrap_angle",
            "save_metrics", "load_metrics", "EULER_NAMES", "DEFAULT_CONTACT_LOSS_N", "DEPRECATED_KEYS"]
@@ -137,8 +139,7 @@ def _durations(t: np.ndarray) -> np.ndarray:
 
 def evaluation_window(log, settle_s: float) -> np.ndarray:
     """Boolean mask of phase-3 samples at least `settle_s` after phase 3 starts."""
-    if not (isinstance(settle_s, (int, float, np.floating)) and math.isfinite(settle_s) and settle_s >= 0):
-        raise ConfigError(f"settle_s must be a finite number >= 0 s, got {settle_s!r}")
+    _check_settle(settle_s)
     t = _need(log, "t").astype(float)
     phase = _need(log, "phase")
     if phase.shape != t.shape:
@@ -150,9 +151,14 @@ def evaluation_window(log, settle_s: float) -> np.ndarray:
     return circle & (t >= t3 + settle_s - 1e-9)
 
 
+_METRIC_GROUPS = ("t", "phase", "e_pos", "e_f", "p", "euler_ref", "euler", "f_true")
+_PREFIX_GROUPS = ("t", "phase", "p", "p_ref", "f_true")  # what the approach metrics read
+
+
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
-                    contact_axis: int | None = None, normal_axis=None, plate_normal: bool = False) -> dict:
-    """Metrics of one run from its log (group name -> array, as `read_log` returns).
+                    contact_axis: int | None = None, normal_axis=None, plate_normal: bool = False,
+                    estimated_frame: bool = False, feed=()) -> dict:
+    """Metrics of one run from its log: a dict group name -> array (as `read_log` returns) or a log on disk.
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
     `euler` (N, 3) [rad] and `f_true` (N, >= 3) [N]. `contact_loss_n`: the
@@ -160,55 +166,47 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     module docstring for the definitions; lengths are returned in mm and
     angles in degrees. `normal_axis` (3,): the direction the `tip_y_*` figures measure along
     (a scenario's force axis at the start of its path); None: the y axis of W (the thesis's).
+
+    The log is read once, in bounded chunks (`stream.log_chunks`): counts and extremes as it goes,
+    while the window's values of each statistic go to scratch files (8 bytes a sample each, deleted at
+    the end); the sums of the means, then the squared deviations of the std, are taken from those in
+    chunks, each in NumPy's own pairwise order (`stream.PairwiseSum`), so the figures are NumPy's batch
+    ones to the last bit and the memory does not grow with the log. `feed`: other readers of the same
+    pass (objects with `groups` and `feed(chunk)`, such as `view.ViewBuilder`), so the log is read once. The approach metrics read the rows before the first phase after the
+    approach (identification and approach), kept in memory: bounded by those phases, not by the run.
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
             and contact_loss_n >= 0):
         raise ConfigError(f"contact_loss_n must be a finite force >= 0 N, got {contact_loss_n!r}")
     if contact_axis not in (None, 0, 1, 2):
         raise ConfigError(f"contact_axis must be None (norm of the force) or 0, 1, 2, got {contact_axis!r}")
-    t = _need(log, "t").astype(float)
-    w = evaluation_window(log, settle_s)
-    e_pos = _need(log, "e_pos")[w]
-    e_f = _need(log, "e_f")[w]
-    p = _need(log, "p", 3)[w]
-    d_eul = wrap_angle(_need(log, "euler_ref", 3)[w] - _need(log, "euler", 3)[w])
-    f_true = _need(log, "f_true", 3)[w]
-
-    n = int(w.sum())
-    tw = t[w]
-    if normal_axis is None:
-        py, p_all = p[:, 1], _need(log, "p", 3)[:, 1]
-    else:
-        axis = np.asarray(normal_axis, float)
-        py, p_all = p @ axis, _need(log, "p", 3) @ axis
-    y_range = float((py.max() - py.min()) * 1e3) if n else None
-    y_offset = None
-    if n:
-        y3 = p_all[np.flatnonzero(_need(log, "phase") == PHASE_CIRCLE)[0]]
-        y_offset = float(np.abs(py - y3).max() * 1e3)
-    out = {
-        "settle_s": float(settle_s),
-        "window_s": [float(tw[0]), float(tw[-1])] if n else None,
-        "samples": n,
-        "position_error_mm": abs_stats(e_pos, 1e3),
-        "force_error_n": abs_stats(e_f),
-        "tip_y_range_mm": y_range,
-        "tip_y_offset_max_mm": y_offset,
-        "orientation_error_deg": {},
-        "contact_loss_threshold_n": float(contact_loss_n),
-        "contact_lost_s": None,
-        "sim_time_s": float(t[-1] - t[0] + (np.median(np.diff(t)) if t.size > 1 else 0.0)) if t.size else 0.0,
-    }
-    for j, name in enumerate(EULER_NAMES):
-        s = abs_stats(d_eul[:, j], 180.0 / np.pi)
-        out["orientation_error_deg"][name] = {"max": s["max"], "mean": s["mean"]}
-    if n:
-        f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
-        out["contact_lost_s"] = float(_durations(t)[w][f < contact_loss_n].sum())
-    out["normal_force_error_n"], out["tangential_leak_n"] = contact_split(log, w, plate_normal, normal_axis is None)
-    if "frame_held" in log:  # an estimated frame: how long it held its last valid value in the window
-        out["frame_held_s"] = float(_durations(t)[w][np.asarray(log["frame_held"])[w] > 0].sum()) if n else None
-    out["approach"] = approach_metrics(log)
+    _check_settle(settle_s)
+    groups = log_groups(log)
+    for name, k in (("t", 0), ("phase", 0), ("e_pos", 0), ("e_f", 0), ("p", 3), ("euler_ref", 3), ("euler", 3),
+                    ("f_true", 3)):
+        if name not in groups:
+            raise ConfigError(f"log has no column {name!r} needed for the metrics; columns: {sorted(groups)}")
+        if k and groups[name] < k:
+            raise ShapeError(f"log column {name!r} must be (N, {k}), got width {groups[name]}")
+    axis = None if normal_axis is None else np.asarray(normal_axis, float)
+    prefix = {k: [] for k in _PREFIX_GROUPS if k in groups}
+    in_prefix = True
+    with tempfile.TemporaryDirectory(prefix="compliant-metrics-") as scratch:
+        w = _Window(settle_s, contact_loss_n, contact_axis, axis, Path(scratch), groups, plate_normal, estimated_frame)
+        extra = tuple(g for f in feed for g in f.groups)
+        for c in log_chunks(log, _METRIC_GROUPS + (("p_ref",) if "p_ref" in groups else ()) + w.extra_groups + extra):
+            w.count(c)
+            for f in feed:
+                f.feed(c)
+            if in_prefix:  # identification and approach: up to the first row of a later phase
+                later = np.flatnonzero((c["phase"] != PHASE_BIAS) & (c["phase"] != PHASE_APPROACH))
+                end = later[0] if later.size else len(c["t"])
+                for k in prefix:
+                    prefix[k].append(np.array(c[k][:end]))
+                in_prefix = not later.size
+        w.reduce()
+    out = w.result()
+    out["approach"] = approach_metrics({k: np.concatenate(v) for k, v in prefix.items()})
     for old, new in DEPRECATED_KEYS.items():  # the old names, for one release
         out[old] = out[new]
     out["deprecated_keys"] = dict(DEPRECATED_KEYS)
@@ -222,26 +220,195 @@ def euler_xyz_y_axis(eul) -> np.ndarray:
     return np.column_stack([-sc * cb, ca * cc - sa * sc * sb, sa * cc + ca * sc * sb])
 
 
-def contact_split(log, w, plate_normal: bool, w_axes: bool):
-    """(`normal_force_error_n`, `tangential_leak_n`) stats over the window `w` (module doc); None where not computable.
+def _check_settle(settle_s) -> None:
+    if not (isinstance(settle_s, (int, float, np.floating)) and math.isfinite(settle_s) and settle_s >= 0):
+        raise ConfigError(f"settle_s must be a finite number >= 0 s, got {settle_s!r}")
 
-    `w_axes`: without `frame_euler` in the log, C has W's axes (the thesis cell)."""
-    if not w.any() or "f_true" not in log:
-        return None, None
-    f = np.asarray(log["f_true"], float)[w, :3]
-    normal = None
-    if plate_normal and "plate_euler" in log and "f_ref" in log:
-        n = euler_xyz_y_axis(np.asarray(log["plate_euler"], float)[w])
-        f_task = np.linalg.norm(np.asarray(log["f_ref"], float)[w, :3], axis=1)
-        normal = abs_stats(np.einsum("ij,ij->i", f, n) - f_task)
-    if "frame_euler" in log:
-        y = euler_xyz_y_axis(np.asarray(log["frame_euler"], float)[w])
-    elif w_axes:
-        y = np.tile([0.0, 1.0, 0.0], (f.shape[0], 1))
-    else:
-        return normal, None
-    tangential = f - np.einsum("ij,ij->i", f, y)[:, None] * y
-    return normal, abs_stats(np.linalg.norm(tangential, axis=1))
+
+_SCALE_DEG = 180.0 / np.pi
+
+
+class _Window:
+    """The evaluation-window statistics of `compute_metrics`: fed chunk by chunk (`count`), then `reduce`.
+
+    Each statistic is the batch formula's: `abs_stats` takes `a = |e| * scale` over the window, and
+    `a.max()`, `a.mean() = sum(a) / n`, `a.std() = sqrt(sum((a - mean)^2) / n)`, the sums NumPy's
+    pairwise ones (`PairwiseSum`); `contact_lost_s` sums the durations of the window's samples below
+    the contact-loss force, each the step to the next sample (the last: the median step). The values
+    summed are written to one scratch file each in `scratch` as they come and read back in chunks.
+    `normal_force_error_n` and `tangential_leak_n` (module doc) are two more such statistics where the
+    log has their columns (`groups`: the log's group -> width); `frame_held_s` sums durations as
+    `contact_lost_s` does.
+    """
+
+    def __init__(self, settle_s, contact_loss_n, contact_axis, axis, scratch: Path, groups=None,
+                 plate_normal: bool = False, estimated_frame: bool = False):
+        self.settle_s, self.thr, self.contact_axis, self.axis = float(settle_s), contact_loss_n, contact_axis, axis
+        groups = groups or {}
+        self.normal = bool(plate_normal and "plate_euler" in groups and "f_ref" in groups)
+        self.frame = "frame_euler" in groups
+        self.leak = self.frame or axis is None  # C has W's axes without a logged frame (the thesis cell)
+        self.held = bool(estimated_frame and "frame_held" in groups)
+        self.extra_groups = tuple(g for g, on in (("plate_euler", self.normal), ("f_ref", self.normal),
+                                                   ("frame_euler", self.frame), ("frame_held", self.held)) if on)
+        self._NAMES = ("pos", "f") + EULER_NAMES + (("normal",) if self.normal else ()) + (("leak",) if self.leak else ())
+        self._DURATIONS = ("lost",) + (("held",) if self.held else ())
+        self.n = 0
+        self.t_first = self.t_last = None
+        self.steps = ExactMedian()
+        self.t3 = self.y3 = None
+        self.n_w = 0
+        self.window = None  # [t first, t last] of the window
+        self.max = dict.fromkeys(self._NAMES, -np.inf)
+        self.nanmax = dict.fromkeys(self._NAMES, False)
+        self.y_min, self.y_max, self.y_off = np.inf, -np.inf, -np.inf
+        self.n_dur = dict.fromkeys(self._DURATIONS, 0)
+        self._t_prev = None  # the previous chunk's last t (time steps across chunks)
+        self._dur_prev = dict.fromkeys(self._DURATIONS, False)  # the previous chunk's last sample counts for a duration
+        self._paths = {name: scratch / name for name in self._NAMES + self._DURATIONS}
+        self._files = {name: open(p, "wb") for name, p in self._paths.items()}  # noqa: SIM115 (closed in reduce)
+
+    def _mask(self, c):
+        """The window (phase 3 from settle_s after its first sample) of chunk c; sets t3 on the way."""
+        circle = c["phase"] == PHASE_CIRCLE
+        t = c["t"].astype(float)
+        if self.t3 is None and circle.any():
+            i = np.flatnonzero(circle)[0]
+            self.t3 = t[i]
+            p = np.asarray(c["p"])[i]
+            self.y3 = p[1] if self.axis is None else (p[None, :3] @ self.axis)[0]
+        if self.t3 is None:
+            return np.zeros(t.shape, bool), t
+        return circle & (t >= self.t3 + self.settle_s - 1e-9), t
+
+    def _abs(self, c, m):
+        """name -> |e| * scale over the window samples of chunk c (the arrays abs_stats makes)."""
+        out = {"pos": np.abs(np.asarray(c["e_pos"], dtype=float)[m]) * 1e3,
+               "f": np.abs(np.asarray(c["e_f"], dtype=float)[m]) * 1.0}
+        d = wrap_angle(np.asarray(c["euler_ref"])[m][:, :3] - np.asarray(c["euler"])[m][:, :3])
+        for j, name in enumerate(EULER_NAMES):
+            out[name] = np.abs(np.asarray(d[:, j], dtype=float)) * _SCALE_DEG
+        if self.normal or self.leak:
+            f = np.asarray(c["f_true"], dtype=float)[m][:, :3]
+        if self.normal:  # the true force along the true plate normal y_P against the task's level
+            n = euler_xyz_y_axis(np.asarray(c["plate_euler"], dtype=float)[m])
+            f_task = np.linalg.norm(np.asarray(c["f_ref"], dtype=float)[m][:, :3], axis=1)
+            out["normal"] = np.abs(np.einsum("ij,ij->i", f, n) - f_task)
+        if self.leak:  # the true force in the xz-plane of the compliance frame in use
+            y = (euler_xyz_y_axis(np.asarray(c["frame_euler"], dtype=float)[m]) if self.frame
+                 else np.tile([0.0, 1.0, 0.0], (f.shape[0], 1)))
+            out["leak"] = np.abs(np.linalg.norm(f - np.einsum("ij,ij->i", f, y)[:, None] * y, axis=1))
+        return out
+
+    def _flagged(self, c, m):
+        """name -> the window samples of chunk c whose durations the statistic sums (contact lost, frame held)."""
+        f_true = np.asarray(c["f_true"])[m]
+        f = np.linalg.norm(f_true[:, :3], axis=1) if self.contact_axis is None else f_true[:, self.contact_axis]
+        out = {"lost": np.zeros(m.shape, bool)}
+        out["lost"][m] = f < self.thr
+        if self.held:
+            out["held"] = np.zeros(m.shape, bool)
+            out["held"][m] = np.asarray(c["frame_held"])[m] > 0
+        return out
+
+    def _spill(self, name, a) -> None:
+        self._files[name].write(np.ascontiguousarray(a, dtype=float).tobytes())
+
+    def count(self, c) -> None:
+        t = c["t"].astype(float)
+        if t.size == 0:
+            return
+        if self.t_first is None:
+            self.t_first = t[0]
+        self.steps.add(np.diff(t) if self._t_prev is None else np.diff(np.r_[self._t_prev, t]))
+        for name in self._DURATIONS:
+            if self._dur_prev[name]:  # the previous chunk's last sample lasted until this chunk's first
+                self._spill(name, [t[0] - self._t_prev])
+            self._dur_prev[name] = False
+        self._t_prev = t[-1]
+        self.t_last = t[-1]
+        self.n += t.size
+        m, t = self._mask(c)
+        k = int(m.sum())
+        if not k:
+            return
+        tw = t[m]
+        self.window = [float(tw[0]) if self.window is None else self.window[0], float(tw[-1])]
+        self.n_w += k
+        for name, a in self._abs(c, m).items():
+            mx = a.max()
+            if np.isnan(mx):
+                self.nanmax[name] = True
+            self.max[name] = max(self.max[name], mx)
+            self._spill(name, a)
+        p = np.asarray(c["p"])[m]
+        py = p[:, 1] if self.axis is None else p @ self.axis
+        self.y_min, self.y_max = min(self.y_min, py.min()), max(self.y_max, py.max())
+        self.y_off = max(self.y_off, np.abs(py - self.y3).max())
+        for name, flag in self._flagged(c, m).items():
+            self.n_dur[name] += int(flag.sum())
+            self._spill(name, np.diff(t)[flag[:-1]])  # each flagged sample lasts until the next one
+            self._dur_prev[name] = bool(flag[-1])
+
+    def _read(self, name):
+        """The spilled values of `name`, in chunks."""
+        with open(self._paths[name], "rb") as fh:
+            while (a := np.fromfile(fh, dtype=float, count=CHUNK_ROWS)).size:
+                yield a
+
+    def reduce(self) -> None:
+        """The means (one read of the spilled values) and the std's deviations (a second)."""
+        for name in self._DURATIONS:
+            if self._dur_prev[name]:  # the log's last sample counts for the median step (one sample: 0)
+                self._spill(name, [self.steps.value if self.n > 1 else 0.0])
+        for fh in self._files.values():
+            fh.close()
+        sums = {name: PairwiseSum(self.n_w) for name in self._NAMES}
+        sums.update({name: PairwiseSum(self.n_dur[name]) for name in self._DURATIONS})
+        for name, s in sums.items():
+            for a in self._read(name):
+                s.add(a)
+        self.sum_dur = {name: sums.pop(name) for name in self._DURATIONS}
+        self.mean = {name: s.value / self.n_w for name, s in sums.items()} if self.n_w else {}
+        self.dev = {}
+        for name in ("pos", "f") + tuple(k for k in ("normal", "leak") if k in self._NAMES):
+            d = PairwiseSum(self.n_w)
+            for a in self._read(name):
+                x = a - self.mean[name]
+                d.add(x * x)
+            self.dev[name] = d
+
+    # -------------------------------------------------------------- the result
+    def _stats(self, name, std=True) -> dict:
+        if not self.n_w:
+            return {"max": None, "mean": None, "std": None} if std else {"max": None, "mean": None}
+        mx = float("nan") if self.nanmax[name] else float(self.max[name])
+        out = {"max": mx, "mean": float(self.mean[name])}
+        if std:
+            out["std"] = float(np.sqrt(self.dev[name].value / self.n_w))
+        return out
+
+    def result(self) -> dict:
+        n = self.n_w
+        sim = 0.0
+        if self.n:
+            sim = float(self.t_last - self.t_first + (self.steps.value if self.n > 1 else 0.0))
+        return {
+            "settle_s": self.settle_s,
+            "window_s": self.window if n else None,
+            "samples": n,
+            "position_error_mm": self._stats("pos"),
+            "force_error_n": self._stats("f"),
+            "tip_y_range_mm": float((self.y_max - self.y_min) * 1e3) if n else None,
+            "tip_y_offset_max_mm": float(self.y_off * 1e3) if n else None,
+            "orientation_error_deg": {name: self._stats(name, std=False) for name in EULER_NAMES},
+            "contact_loss_threshold_n": float(self.thr),
+            "contact_lost_s": float(self.sum_dur["lost"].value) if n else None,
+            "sim_time_s": sim,
+            "normal_force_error_n": self._stats("normal") if self.normal and n else None,
+            "tangential_leak_n": self._stats("leak") if self.leak and n else None,
+            **({"frame_held_s": float(self.sum_dur["held"].value) if n else None} if self.held else {}),
+        }
 
 
 def approach_metrics(log) -> dict | None:

@@ -38,9 +38,9 @@ from ..analysis.log import (
     LogWriter,
     experiment_columns,
     looks_like_run,
-    read_log,
 )
 from ..analysis.metrics import compute_metrics, save_metrics
+from ..analysis.view import ViewBuilder
 from ..config import to_toml
 from ..control.backend import make_terms
 from ..errors import ConfigError
@@ -476,11 +476,16 @@ class Experiment:
                 t = self.task(t, progress)
         wall = time.perf_counter() - wall0
         progress.close()
-        log = read_log(self.out_dir / LOG_DIRNAME)
         axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
         plate = not scenario_cell.is_scenario(cfg) or cfg["workpiece.shape"] == "plate"  # P's +y is the face normal
-        metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis,
-                                  plate_normal=plate)
+        # from the log on disk, read back once in bounded chunks (the figures' view in the same pass):
+        # a run's memory does not grow with its length
+        log_dir = self.out_dir / LOG_DIRNAME
+        view = ViewBuilder.of(log_dir, cfg["task.settle_s"])
+        metrics = compute_metrics(log_dir, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"],
+                                  normal_axis=axis, plate_normal=plate,
+                                  estimated_frame=cfg["compliance.frame"] == "estimated", feed=(view,))
+        self.view = view.view()  # bounded: a few thousand points a series
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}
@@ -498,7 +503,6 @@ class Experiment:
         metrics["task_changes"] = task_changes(cfg)
         if self.stopped_at is not None:
             metrics["stopped_at_s"] = float(self.stopped_at)
-        self.log_data = log
         return metrics
 
 
@@ -555,8 +559,8 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     from ..analysis.figures import plot_run  # noqa: PLC0415 (heavy: matplotlib, only when a run is plotted)
 
     trip = next((e for e in metrics["safety_events"] if e["trip"]), None)
-    if figures and len(ex.log_data["t"]):  # the overview always, the phase-3 plots once the circle began; a trip marked
-        plot_run(ex.log_data, out_dir, settle_s=cfg["task.settle_s"],
+    if figures and ex.log.rows_written:  # the overview always, the phase-3 plots once the circle began; a trip marked
+        plot_run(ex.view, out_dir, settle_s=cfg["task.settle_s"],
                  trip=None if trip is None else (trip["t"], trip["reason"]))
     progress.done(run_line(label, metrics))
     return RunResult(metrics, out_dir)
