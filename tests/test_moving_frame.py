@@ -72,18 +72,20 @@ def perfect_pair():
 W_TURN = 0.6  # rad/s, the frame's rate about AXIS
 
 
-def _turning_run(ctrl, feedforward=True, law_terms=True, offset_C=(0.0, 0.0, 0.0), t_end=2.0, S=(1.0,) * 6, w_turn=W_TURN):
-    """The law tracks a point 5 cm from the origin of a frame turning at W_TURN (orientation turning with it).
+def _turning_run(ctrl, feedforward=True, law_terms=True, offset_C=(0.0, 0.0, 0.0), t_end=2.0, S=(1.0,) * 6, w_turn=W_TURN,
+                 alpha=0.0):
+    """The law tracks a point 5 cm from the origin of a frame turning at W_TURN + alpha t (orientation turning with it).
 
     feedforward=False: the still-frame reference (v_d, a_d of the point in C only, here 0);
     law_terms=False: the law is not told the frame turns (Reference.w_C None). Returns t, eps (N, 3)
     (the tip's position error x - x_d in C) and the frames."""
     cr = ctrl.robot
     q0, X0 = contact_pose_q(cr, P_TOUCH - [0, 0.05, 0], Q_NEAR)
-    F0 = MovingFrame(np.eye(3), X0[:3, 3] - [0.05, 0, 0], np.zeros(3), np.zeros(3), w_turn * AXIS, np.zeros(3))
+    F0 = MovingFrame(np.eye(3), X0[:3, 3] - [0.05, 0, 0], np.zeros(3), np.zeros(3), w_turn * AXIS, alpha * AXIS)
 
     def F(t):
-        return MovingFrame(exp3(w_turn * t * AXIS), F0.p, np.zeros(3), np.zeros(3), w_turn * AXIS, np.zeros(3))
+        return MovingFrame(exp3((w_turn * t + 0.5 * alpha * t * t) * AXIS), F0.p, np.zeros(3), np.zeros(3),
+                           (w_turn + alpha * t) * AXIS, alpha * AXIS)
 
     z = np.zeros(3)
 
@@ -92,7 +94,7 @@ def _turning_run(ctrl, feedforward=True, law_terms=True, offset_C=(0.0, 0.0, 0.0
         p, v, a = carry(F0, Ft, X0[:3, 3], z, z) if feedforward else (carry(F0, Ft, X0[:3, 3], z, z)[0], z, z)
         w = Ft.w if feedforward else z
         kw = dict(w_C=Ft.w, wd_C=Ft.wd) if law_terms else {}
-        return Reference(p=p, R=turn(F0, Ft, X0[:3, :3]), v=np.r_[v, w], a=np.r_[a, z], S=S, R_WC=Ft.R, **kw)
+        return Reference(p=p, R=turn(F0, Ft, X0[:3, :3]), v=np.r_[v, w], a=np.r_[a, Ft.wd if feedforward else z], S=S, R_WC=Ft.R, **kw)
 
     x0 = X0.copy()
     x0[:3, 3] += np.asarray(offset_C)
@@ -149,7 +151,7 @@ def test_the_impedance_acts_on_the_C_frame_error_with_the_law_terms():
 
 
 def test_the_hybrid_motion_axes_do_not_feel_the_force_axis_error_with_the_law_terms():
-    """Free motion, y_C a force axis (f_d = 0, damping only): the tip starts 2 cm off the reference along y_C.
+    """Free motion, y_C a force axis (f_d = 0, damping only): the tip starts 4 cm off the reference along y_C.
 
     With the terms the motion axes' C-frame error stays at the encoder level; without them the turning
     frame couples the force-axis offset into them."""
@@ -161,12 +163,51 @@ def test_the_hybrid_motion_axes_do_not_feel_the_force_axis_error_with_the_law_te
         return HybridControl(cr, gains, compensation=comp, backend="python")
 
     S = (1.0, 0.0, 1.0, 1.0, 1.0, 1.0)
-    t, eps = _turning_run(hybrid(), offset_C=(0, 0.02, 0), t_end=1.5, S=S)
-    _, eps_w = _turning_run(hybrid(), offset_C=(0, 0.02, 0), law_terms=False, t_end=1.5, S=S)
+    t, eps = _turning_run(hybrid(), offset_C=(0, 0.04, 0), t_end=1.5, S=S)
+    _, eps_w = _turning_run(hybrid(), offset_C=(0, 0.04, 0), law_terms=False, t_end=1.5, S=S)
     with_terms = np.max(np.abs(eps[:, [0, 2]]))
     without = np.max(np.abs(eps_w[:, [0, 2]]))
-    assert with_terms < 1e-4
+    # measured: 2.0e-5 m with the terms, 1.15e-4 m with eps_dot but without c (the law's ``+ c``)
+    assert with_terms < 4.5e-5
     assert without > 5 * with_terms and without > 5e-4
+    # a frame whose rate changes (wd = 1 rad/s^2): measured 1.6e-5 m with the terms, 9.3e-5 m without c's
+    # - wd_C x eps part, 9.6e-4 m without c
+    t, eps = _turning_run(hybrid(), offset_C=(0, 0.02, 0), t_end=1.5, S=S, alpha=1.0)
+    assert np.max(np.abs(eps[:, [0, 2]])) < 4e-5
+
+
+def test_the_force_axis_damping_acts_on_the_velocity_relative_to_a_turning_frame():
+    """kfd > 0 on y_C, f_d = 0, the tip on the reference and riding with the turning frame: the damping
+    (- K_fD eps_dot) commands nothing; the still-frame damping (- K_fD R^T V) would push with
+    kfd (w x r)_y, here 1.41 N. One step of each law on the exact model."""
+    from compliant.control import Measurement
+
+    cr, _, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(cr, P_TOUCH - [0, 0.05, 0], Q_NEAR)
+    R = exp3(0.3 * AXIS)
+    w = W_TURN * AXIS
+    r_C = R @ np.array([0.05, 0.0, 0.0])  # the tip from the frame's origin
+    V = np.r_[np.cross(w, r_C), w]
+    m = Measurement(0.0, q0, np.linalg.solve(cr.jacob0(q0, "tip"), V), np.zeros(6))
+    S = (1.0, 0.0, 1.0, 1.0, 1.0, 1.0)
+    a = np.r_[np.cross(w, np.cross(w, r_C)), np.zeros(3)]
+    moving = Reference(p=X0[:3, 3], R=X0[:3, :3], v=V, a=a, S=S, R_WC=R, w_C=w, wd_C=np.zeros(3))
+    still = Reference(p=X0[:3, 3], R=X0[:3, :3], v=V, a=a, S=S, R_WC=R)
+    kfd, v_y = 50.0, (R.T @ V[:3])[1]
+    assert abs(kfd * v_y) > 1.0
+    J = cr.jacob0(q0, "tip")
+    hyb = {"kp": [225.0, 1600.0, 625.0, 400.0, 400.0, 400.0], "kd": [15.0, 56.0, 30.0, 40.0, 40.0, 40.0],
+           "kfp": [0.0] * 6, "kfi": [0.0] * 6}
+    par = {k: v for k, v in IMP.items() if k != "kfd"}
+    for law, g in ((HybridControl, hyb), (ParallelControl, par)):
+        def tau(r, d, law=law, g=g):
+            return law(cr, {**g, "kfd": [0.0, d, 0.0, 0.0, 0.0, 0.0]}, compensation=comp, backend="python").step(m, r)
+
+        assert np.allclose(tau(moving, kfd), tau(moving, 0.0), rtol=0, atol=1e-9)
+        d_still = tau(still, kfd) - tau(still, 0.0)
+        assert np.linalg.norm(d_still) > 0.1
+        if law is HybridControl:  # tau_f = J^T R6 (I - S) (- K_fD R^T V)
+            assert np.allclose(d_still, J.T @ np.r_[R @ [0.0, -kfd * v_y, 0.0], np.zeros(3)], rtol=1e-9, atol=1e-9)
 
 
 def test_the_compiled_path_declines_a_moving_frame_and_the_python_law_takes_it():
