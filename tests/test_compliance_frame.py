@@ -36,6 +36,16 @@ def test_a_frame_the_cell_cannot_serve_is_refused_in_one_line(capsys, tmp_path):
         load_config("task2-hybrid", overrides=["compliance.frame=plate"])
 
 
+def test_an_estimate_bandwidth_too_high_for_the_control_period_is_refused_before_anything_is_written(capsys, tmp_path):
+    out = tmp_path / "run"
+    code = main(["run", "task2-hybrid-estimated", "--quiet", "--out", str(out), "--set", "control.period_s=0.008",
+                 "--set", "compliance.estimate_bandwidth_hz=15"])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists() and err.count("\n") == 1 and "Traceback" not in err
+    assert "compliance.estimate_bandwidth_hz = 15" in err and "control.period_s = 0.008" in err
+    load_config("task2-hybrid-estimated", overrides=["compliance.estimate_bandwidth_hz=15"])  # at 4 ms: up to 25 Hz
+
+
 def test_the_work_piece_frame_is_robot_2s_kinematics_and_the_grasp_with_its_latency():
     geom = CellGeometry(incline_deg=0.0)
     cfg = load_config("task2-hybrid-follow", overrides=["compliance.share_latency_samples=3"])

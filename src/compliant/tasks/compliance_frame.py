@@ -37,6 +37,11 @@ def check(cfg: dict) -> None:
                else "scenario cells turn C with their path's surface frame")
         raise ConfigError(f"compliance.frame = {kind!r} cannot be served here: {why}; valid: compliance.frame = 'fixed', "
                           f"or experiment.cell = 'thesis'")
+    if kind == "estimated":  # EstimatedFrame's own bound, named by the keys before anything is written
+        bw, T = cfg["compliance.estimate_bandwidth_hz"], cfg["control.period_s"]
+        if not (0.0 < bw < 0.1 / T):
+            raise ConfigError(f"compliance.estimate_bandwidth_hz = {bw!r} Hz is invalid for control.period_s = {T:g} s; "
+                              f"valid: in (0, {0.1 / T:g}) Hz (a tenth of the control rate)")
 
 
 def build(cfg: dict, robot2, geometry) -> FrameFollower | None:
