@@ -112,9 +112,11 @@ def test_normal_force_error_and_tangential_leak_from_the_plants_truth():
     assert m["tangential_leak_n"]["max"] == pytest.approx(leak)
     log = _log(5.0, frame=True)
     log["frame_held"] = (np.arange(200) >= 150).astype(np.int8)  # the estimate held for the last 50 cycles
-    m = compute_metrics(log, settle_s=0.0, plate_normal=True)
+    m = compute_metrics(log, settle_s=0.0, plate_normal=True, estimated_frame=True)
     assert m["tangential_leak_n"]["max"] == pytest.approx(0.4)  # C on the plate: friction only
     assert m["frame_held_s"] == pytest.approx(50 * 0.004)
+    log["frame_held"][:] = 0  # a work-piece frame logs frame_held too, always 0: no frame_held_s for it
+    assert "frame_held_s" not in compute_metrics(log, settle_s=0.0, plate_normal=True)
     assert "frame_held_s" not in compute_metrics(_log(5.0, frame=False), settle_s=0.0)
     m = compute_metrics(_log(5.0, frame=False), settle_s=0.0, normal_axis=[0.0, 1.0, 0.0])
     assert m["normal_force_error_n"] is None and m["tangential_leak_n"] is None  # a scenario path: C not logged

@@ -50,8 +50,8 @@ first phase-3 sample. The thesis's statistics are of the absolute error:
   there), N; C from the log's `frame_euler` (a moving frame), else W's axes
   (a thesis run with the fixed frame); None for a scenario path's frame,
   which is not logged. Both None without the columns they need.
-  `frame_held_s` (a log with `frame_held`, a moving compliance frame): time
-  in the window during which the estimated frame held its last valid value.
+  `frame_held_s` (the estimated compliance frame only; its log has `frame_held`):
+  time in the window during which the estimate held its last valid value.
 
 Renamed keys (one release): `normal_travel_mm_max` is now `tip_y_range_mm`
 and `contact_threshold_n` is now `contact_loss_threshold_n`; the old keys are
@@ -151,7 +151,8 @@ def evaluation_window(log, settle_s: float) -> np.ndarray:
 
 
 def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTACT_LOSS_N,
-                    contact_axis: int | None = None, normal_axis=None, plate_normal: bool = False) -> dict:
+                    contact_axis: int | None = None, normal_axis=None, plate_normal: bool = False,
+                    estimated_frame: bool = False) -> dict:
     """Metrics of one run from its log (group name -> array, as `read_log` returns).
 
     Needs `t`, `phase`, `e_pos` [m], `e_f` [N], `p` (N, 3) [m], `euler_ref`,
@@ -160,6 +161,7 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     module docstring for the definitions; lengths are returned in mm and
     angles in degrees. `normal_axis` (3,): the direction the `tip_y_*` figures measure along
     (a scenario's force axis at the start of its path); None: the y axis of W (the thesis's).
+    `estimated_frame`: the run's compliance frame is the estimated one (`frame_held_s` is written only then).
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
             and contact_loss_n >= 0):
@@ -206,7 +208,7 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
         f = np.linalg.norm(f_true[:, :3], axis=1) if contact_axis is None else f_true[:, contact_axis]
         out["contact_lost_s"] = float(_durations(t)[w][f < contact_loss_n].sum())
     out["normal_force_error_n"], out["tangential_leak_n"] = contact_split(log, w, plate_normal, normal_axis is None)
-    if "frame_held" in log:  # an estimated frame: how long it held its last valid value in the window
+    if estimated_frame and "frame_held" in log:  # how long the estimate held its last valid value in the window
         out["frame_held_s"] = float(_durations(t)[w][np.asarray(log["frame_held"])[w] > 0].sum()) if n else None
     out["approach"] = approach_metrics(log)
     for old, new in DEPRECATED_KEYS.items():  # the old names, for one release

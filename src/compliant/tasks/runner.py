@@ -471,7 +471,7 @@ class Experiment:
         axis = None if self.phases.R_WC0 is None else self.phases.R_WC0[:, 1]  # a scenario: along its force axis
         plate = not scenario_cell.is_scenario(cfg) or cfg["workpiece.shape"] == "plate"  # P's +y is the face normal
         metrics = compute_metrics(log, cfg["task.settle_s"], contact_loss_n=cfg["safety.contact_loss_n"], normal_axis=axis,
-                                  plate_normal=plate)
+                                  plate_normal=plate, estimated_frame=cfg["compliance.frame"] == "estimated")
         metrics["completed"] = bool(self.completed and not self.safety.tripped)
         metrics["safety_events"] = [
             {"t": e.t, "reason": e.reason.name.lower(), "value": e.value, "limit": e.limit, "message": e.message, "trip": e.trip}
