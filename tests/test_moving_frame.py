@@ -2,9 +2,10 @@
 
 The kinematics first (the carried reference against finite differences, the C-frame error's rates
 against finite differences), then closed loops on the perfect-model test plant (tests/_plant.py):
-a reference fixed in a turning frame is tracked at the encoder level with the moving-frame terms and
-not without them, and the laws' loops act on the C-frame error as their gains predict only with the
-terms.
+a reference fixed in a turning frame is tracked at the encoder level with the carried feed-forward
+(v_d, a_d) and not with it switched off, the laws' loops act on the C-frame error as their gains predict
+only with the law terms (also for a frame whose rate changes), and the force-axis damping acts on the
+velocity relative to the turning frame.
 """
 
 import numpy as np
@@ -123,7 +124,7 @@ def _parallel():
     return ParallelControl(cr, IMP, compensation=comp, backend="python")
 
 
-def test_a_reference_fixed_in_a_turning_frame_is_tracked_with_the_moving_frame_terms_only():
+def test_a_reference_fixed_in_a_turning_frame_is_tracked_only_with_the_carried_feed_forward():
     t, eps = _turning_run(_parallel())
     assert np.max(np.abs(eps[t > 0.2])) < 1e-4  # encoder / estimator level
     _, eps_still = _turning_run(_parallel(), feedforward=False)

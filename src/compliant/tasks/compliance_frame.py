@@ -3,7 +3,10 @@
 * ``fixed`` (the default, the thesis): C as the task makes it (W's axes; a scenario's path frame).
 * ``work-piece``: C rides on the work-piece, from robot 2's measured joint state shared with robot 1's
   controller (`control.frame_sources.WorkpieceFrame`, `compliance.share_latency_samples` cycles late)
-  through robot 2's kinematics and the nominal grasp of the layout.
+  through robot 2's kinematics and the nominal grasp of the layout. C starts at the switch with the
+  fixed frame's axes (W's) and turns with the work-piece from there; it does not start on the plate's own
+  axes, so on an inclined plate (`plate.incline_deg`) y_C stays that incline off the plate normal (a
+  simplification; task 2 has no incline).
 * ``estimated``: C follows the surface normal robot 1 estimates from its own force and motion
   (`control.frame_sources.EstimatedFrame`); the reference's normal coordinate is the tip's own plus the
   preload (robot 1 does not know where the surface is along its normal), with no normal feed-forward.

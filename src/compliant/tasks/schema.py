@@ -127,7 +127,9 @@ SCHEMA = Schema(
         F("robot2.kd", "vec6", (100.0, 100.0, 100.0, 60.0, 60.0, 60.0), "robot 2 joint computed-torque damping", "1/s", 0.0, 1e4),
         # ---------------------------------------------------------------- compliance frame (tasks.compliance_frame)
         F("compliance.frame", "str", "fixed", "the compliance frame C of the contact phases: fixed (the thesis: W's axes, or a scenario's "
-          "path frame); work-piece (C rides on the work-piece, from robot 2's shared joint state, its kinematics and the grasp); "
+          "path frame); work-piece (C rides on the work-piece, from robot 2's shared joint state, its kinematics and the grasp; "
+          "C starts at the switch with the fixed frame's axes and turns with the work-piece from there, so on an inclined plate "
+          "y_C stays the incline off its normal); "
           "estimated (C follows the surface normal robot 1 estimates from its own force and motion)",
           choices=("fixed", "work-piece", "estimated"), rule="work-piece and estimated: the thesis cell"),
         F("compliance.share_latency_samples", "int", 1, "work-piece frame: control cycles by which robot 2's measured state reaches "
