@@ -36,6 +36,16 @@ def test_a_frame_the_cell_cannot_serve_is_refused_in_one_line(capsys, tmp_path):
         load_config("task2-hybrid", overrides=["compliance.frame=plate"])
 
 
+def test_an_estimate_bandwidth_too_high_for_the_control_period_is_refused_before_anything_is_written(capsys, tmp_path):
+    out = tmp_path / "run"
+    code = main(["run", "task2-hybrid-estimated", "--quiet", "--out", str(out), "--set", "control.period_s=0.008",
+                 "--set", "compliance.estimate_bandwidth_hz=15"])
+    err = capsys.readouterr().err
+    assert code == 2 and not out.exists() and err.count("\n") == 1 and "Traceback" not in err
+    assert "compliance.estimate_bandwidth_hz = 15" in err and "control.period_s = 0.008" in err
+    load_config("task2-hybrid-estimated", overrides=["compliance.estimate_bandwidth_hz=15"])  # at 4 ms: up to 25 Hz
+
+
 def test_the_work_piece_frame_is_robot_2s_kinematics_and_the_grasp_with_its_latency():
     geom = CellGeometry(incline_deg=0.0)
     cfg = load_config("task2-hybrid-follow", overrides=["compliance.share_latency_samples=3"])
@@ -102,9 +112,11 @@ def test_normal_force_error_and_tangential_leak_from_the_plants_truth():
     assert m["tangential_leak_n"]["max"] == pytest.approx(leak)
     log = _log(5.0, frame=True)
     log["frame_held"] = (np.arange(200) >= 150).astype(np.int8)  # the estimate held for the last 50 cycles
-    m = compute_metrics(log, settle_s=0.0, plate_normal=True)
+    m = compute_metrics(log, settle_s=0.0, plate_normal=True, estimated_frame=True)
     assert m["tangential_leak_n"]["max"] == pytest.approx(0.4)  # C on the plate: friction only
     assert m["frame_held_s"] == pytest.approx(50 * 0.004)
+    log["frame_held"][:] = 0  # a work-piece frame logs frame_held too, always 0: no frame_held_s for it
+    assert "frame_held_s" not in compute_metrics(log, settle_s=0.0, plate_normal=True)
     assert "frame_held_s" not in compute_metrics(_log(5.0, frame=False), settle_s=0.0)
     m = compute_metrics(_log(5.0, frame=False), settle_s=0.0, normal_axis=[0.0, 1.0, 0.0])
     assert m["normal_force_error_n"] is None and m["tangential_leak_n"] is None  # a scenario path: C not logged

@@ -50,8 +50,8 @@ first phase-3 sample. The thesis's statistics are of the absolute error:
   there), N; C from the log's `frame_euler` (a moving frame), else W's axes
   (a thesis run with the fixed frame); None for a scenario path's frame,
   which is not logged. Both None without the columns they need.
-  `frame_held_s` (a log with `frame_held`, a moving compliance frame): time
-  in the window during which the estimated frame held its last valid value.
+  `frame_held_s` (the estimated compliance frame only; its log has `frame_held`):
+  time in the window during which the estimate held its last valid value.
 
 Renamed keys (one release): `normal_travel_mm_max` is now `tip_y_range_mm`
 and `contact_threshold_n` is now `contact_loss_threshold_n`; the old keys are
@@ -174,6 +174,7 @@ def compute_metrics(log, settle_s: float, contact_loss_n: float = DEFAULT_CONTAC
     ones to the last bit and the memory does not grow with the log. `feed`: other readers of the same
     pass (objects with `groups` and `feed(chunk)`, such as `view.ViewBuilder`), so the log is read once. The approach metrics read the rows before the first phase after the
     approach (identification and approach), kept in memory: bounded by those phases, not by the run.
+    `estimated_frame`: the run's compliance frame is the estimated one (`frame_held_s` is written only then).
     """
     if not (isinstance(contact_loss_n, (int, float, np.floating)) and math.isfinite(contact_loss_n)
             and contact_loss_n >= 0):
