@@ -31,6 +31,7 @@ each compile and link command's wall and CPU time there as JSON
 (benchmarks/bench_install.py reads it).
 """
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -69,13 +70,19 @@ def _cmeel_include_dirs() -> list[str]:
 
 
 def _mujoco_include_dir() -> str | None:
-    """The `mujoco` wheel's C headers (mujoco/include), if the package is importable here."""
-    try:
-        import mujoco
-    except ImportError:
+    """MuJoCo's C headers (mujoco/include, from the `mujoco-core` wheel), if the package is installed here.
+
+    Found without importing mujoco (its bindings and NumPy would cost each of pip's three calls of this
+    file a second or so).
+    """
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or not spec.submodule_search_locations:
         return None
-    inc = Path(mujoco.__file__).parent / "include"
-    return str(inc) if (inc / "mujoco" / "mujoco.h").is_file() else None
+    for folder in spec.submodule_search_locations:
+        inc = Path(folder) / "include"
+        if (inc / "mujoco" / "mujoco.h").is_file():
+            return str(inc)
+    return None
 
 
 def _extensions() -> list[Extension]:

@@ -51,3 +51,28 @@ def test_release_build_has_no_debug_information(module):
     else:
         assert not debug, (f"{mod.__file__} carries debug information ({', '.join(debug)}): built without "
                            "setup.py's -g0 (rebuild it: pip install .)")
+
+
+def _pyproject():
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib
+    from pathlib import Path
+
+    return tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+
+
+def test_build_takes_mujocos_headers_from_mujoco_core_at_the_runtime_version():
+    """native/plant.cpp needs MuJoCo's C headers only: the build environment takes them from `mujoco-core`
+    (the `mujoco` package adds its studio, glfw and PyOpenGL to every build), within the run-time
+    dependency's bounds, since `_plant` is used only when the built and installed versions are the same."""
+    from packaging.requirements import Requirement
+
+    meta = _pyproject()
+    build = {r.name: r for r in map(Requirement, meta["build-system"]["requires"])}
+    run = {r.name: r for r in map(Requirement, meta["project"]["dependencies"])}
+    assert "mujoco" not in build, "build requirement `mujoco` pulls its studio and viewer: require mujoco-core"
+    assert "mujoco-core" in build, "no build requirement gives native/plant.cpp MuJoCo's headers"
+    assert build["mujoco-core"].specifier == run["mujoco"].specifier, (
+        f"build's {build['mujoco-core']} and run time's {run['mujoco']} may resolve different MuJoCo versions")
