@@ -7,8 +7,9 @@ Pinocchio library, so it does not depend on the ABI of the `pin` package
 installed beside it.
 
 `compliant._plant` (native/plant.cpp), the cell's physics substeps through
-MuJoCo's C API: compiled against the headers of the `mujoco` wheel (a build
-requirement); it links no MuJoCo library either (it looks the functions up
+MuJoCo's C API: compiled against the headers of the `mujoco-core` wheel (a
+build requirement: the part of the `mujoco` package that holds MuJoCo's
+library and headers, without its studio and viewer); it links no MuJoCo library either (it looks the functions up
 in the libmujoco of the installed `mujoco` package at run time) and is used
 only when that package is the version whose headers it was built with.
 
