@@ -127,17 +127,20 @@ def require_real_time(net):
                     f"server {json.dumps(net['link']['server'])}")
 
 
-def last_fresh_sample_t(trip, log, period_s):
-    """Plant time [s] of the last F/T sample before a STALE trip, read from the log's own cycles.
+def stale_since(trip, log, period_s):
+    """Plant times [s] of the last cycle with a new F/T sample before a STALE trip and of the cycle after it.
 
     The trip's value is how long, in the controller's cycles, the F/T sample number had not
     advanced; the log has one row per cycle, so the row that many cycles before the trip's row is
     the cycle of the last new sample. Its `t` is on the plant's clock, as the dropout's start is: on
     a starved host the served plant runs behind the controller's clock (seen: 0.13 s of plant time
-    in the 0.3 s of cycles before a trip), so the trip's own `t` does not date the dropout.
+    in the 0.3 s of cycles before a trip), and the controller may skip states, so neither the trip's
+    `t` nor a fixed tolerance dates the dropout: the staleness began at the dropout when the last
+    fresh cycle is before it and the next one at or after it.
     """
     i_trip = int(np.argmax(log["safety"] != 0))
-    return float(log["t"][i_trip - int(round(trip["value"] / period_s))])
+    i = i_trip - int(round(trip["value"] / period_s))
+    return float(log["t"][i]), float(log["t"][i + 1])
 
 
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
@@ -208,12 +211,14 @@ def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
     assert t0["value"] == pytest.approx(0.3 + 0.004) and t0["limit"] == 0.3  # more than stale_s of cycles
     assert m["ground_truth"] == "none" and m["contact_lost_s"] is None
     log = read_log(tmp_path / LOG_DIRNAME)
-    last = last_fresh_sample_t(t0, log, cfg["control.period_s"])
+    last, after = stale_since(t0, log, cfg["control.period_s"])
     st = m["link"]["ft"]
-    if last < 0.5 - 0.02 and st["timeouts"] + st["disconnects"] > 0:
-        pytest.skip(f"the Modbus link went stale at {last:.3f} s of plant time, before the 0.5 s dropout "
-                    f"(trip at {t0['t']:.3f} s): polls missed the 2 ms timeout on this host; link {json.dumps(st)}")
-    assert last == pytest.approx(0.5, abs=0.02) and t0["t"] > 0.5  # the dropout, not the link, stopped the samples
+    at_dropout = last < 0.5 <= after
+    if not at_dropout and st["timeouts"] + st["disconnects"] > 0:
+        pytest.skip(f"the Modbus link went stale at {last:.3f} s of plant time (next cycle {after:.3f} s), not at "
+                    f"the 0.5 s dropout (trip at {t0['t']:.3f} s): polls missed the 2 ms timeout on this host; "
+                    f"link {json.dumps(st)}")
+    assert at_dropout and t0["t"] > 0.5, (last, after)  # the dropout, not the link, stopped the samples
     assert np.isnan(log["f_true"][:, :3]).all() and np.isnan(log["plate_p"]).all() and np.isnan(log["plate_euler"]).all()
     assert np.isfinite(log["f_e"]).all() and np.abs(log["f_e"][:, :3]).max() < 5.0  # WAGO-read, compensated, no contact yet
     # every cycle polled the coupler (plus the bias reads); on this shared machine an odd poll can miss the
