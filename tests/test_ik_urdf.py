@@ -3,8 +3,6 @@ serves the DH solver; arms without that shape (the UR arms, a forearm offset, 7 
 
 from __future__ import annotations
 
-from importlib import metadata
-
 import numpy as np
 import pytest
 
@@ -15,17 +13,8 @@ from compliant.model.kinematics import singularities
 from compliant.model.rx160 import dh_table, limits
 from compliant.model.urdf import rx160_urdf
 from compliant.spatial import euler_to_rot
+from example_robots import needs_example_robots
 
-
-def _has_example_robots() -> bool:
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_example_robots = pytest.mark.skipif(not _has_example_robots(), reason="needs pip install 'compliant[robots]'")
 TOL = 1e-9
 
 

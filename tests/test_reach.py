@@ -3,8 +3,6 @@ near a singularity; the numeric IK behind it (ikine_near) on a 6- and a 7-joint 
 
 from __future__ import annotations
 
-from importlib import metadata
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -12,17 +10,8 @@ import pytest
 from compliant.errors import UnreachableError
 from compliant.model import characteristic_length, reach_check, robot_from_source, rx160, scaled_sigma_min
 from compliant.model.ik import ikine_near
+from example_robots import needs_example_robots
 
-
-def _has_example_robots() -> bool:
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_example_robots = pytest.mark.skipif(not _has_example_robots(), reason="needs pip install 'compliant[robots]'")
 D2R = np.pi / 180
 
 Q_UR5 = np.deg2rad([10.0, -70.0, 90.0, -110.0, -80.0, 20.0])

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import re
-from importlib import metadata
 
 import numpy as np
 import pytest
@@ -19,17 +18,8 @@ from compliant.tasks import scenario_cell, setup
 from compliant.tasks.experiments import load_config
 from compliant.trajectory.surface import Cylinder, Plane
 from compliant.trajectory.surface_path import SurfacePolyline, SurfaceSpline, SurfaceTrajectory
+from example_robots import needs_example_robots
 
-
-def _has_example_robots() -> bool:
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_example_robots = pytest.mark.skipif(not _has_example_robots(), reason="needs pip install 'compliant[robots]'")
 D2R = math.pi / 180
 
 

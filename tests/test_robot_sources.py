@@ -29,17 +29,7 @@ from compliant.model import (
 )
 from compliant.model.rx160 import limits as rx160_limits
 from compliant.spatial import log3
-
-
-def _has_example_robots() -> bool:
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_example_robots = pytest.mark.skipif(not _has_example_robots(), reason="needs pip install 'compliant[robots]'")
+from example_robots import needs_example_robots
 
 NATIVE_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
                  "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}

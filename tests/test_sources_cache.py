@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from importlib import metadata
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -12,17 +10,7 @@ from compliant.model import perturbed, robot_from_source, robot_from_urdf, sourc
 from compliant.model.urdf import rx160_urdf
 from compliant.tasks import setup
 from compliant.tasks.experiments import load_config
-
-
-def _has_example_robots() -> bool:
-    try:
-        metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return False
-    return True
-
-
-needs_example_robots = pytest.mark.skipif(not _has_example_robots(), reason="needs pip install 'compliant[robots]'")
+from example_robots import needs_example_robots
 
 
 @pytest.fixture
