@@ -18,6 +18,14 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path) -> Path:
+    """Lay out, write at the studies' resolution, close; return `path`."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _num(v):
     try:
         return float(v)
@@ -47,11 +55,7 @@ def sweep_lines(rows: list[dict], keys: list[str], out: Path) -> list[Path]:
                 ax.set_xticks(x, [str(v) for v in vals], rotation=30, fontsize=7)
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=7)
-        fig.tight_layout()
-        p = out / f"sweep_{key}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+        paths.append(_save(plt, fig, out / f"sweep_{key}.png"))
     return paths
 
 
@@ -80,11 +84,7 @@ def sweep_heatmap(rows: list[dict], keys: list[str], out: Path) -> Path:
                 if np.isfinite(Z[i, j]):
                     ax.text(j, i, f"{Z[i, j]:.3g}", ha="center", va="center", fontsize=6, color="w")
         fig.colorbar(im, ax=ax)
-    fig.tight_layout()
-    p = out / "sweep_heatmap.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "sweep_heatmap.png")
 
 
 def convergence(values: list[float | None], out: Path, label: str) -> Path:
@@ -100,11 +100,7 @@ def convergence(values: list[float | None], out: Path, label: str) -> Path:
     ax.set_ylabel(label)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    p = out / "convergence.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "convergence.png")
 
 
 def pareto(points: list[tuple[float, float]], front: list[tuple[float, float]], thesis: tuple[float, float] | None,
@@ -124,8 +120,4 @@ def pareto(points: list[tuple[float, float]], front: list[tuple[float, float]], 
     ax.set_ylabel("mean force error [N]")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    p = out / "pareto.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save(plt, fig, out / "pareto.png")
