@@ -10,6 +10,7 @@ import pytest
 from compliant.errors import UnreachableError
 from compliant.model import characteristic_length, reach_check, robot_from_source, rx160, scaled_sigma_min
 from compliant.model.ik import ikine_near
+from example_robots import line_poses as _line
 from example_robots import needs_example_robots
 
 D2R = np.pi / 180
@@ -28,15 +29,6 @@ def panda():
     return robot_from_source("panda", visuals=False)
 
 
-def _line(robot, q, dx=(0.0, 0.0, 0.0), steps=5):
-    """Poses from fkine(q) moving straight by dx [m], orientation kept."""
-    X0 = robot.fkine(q)
-    out = []
-    for s in np.linspace(0.0, 1.0, steps):
-        X = X0.copy()
-        X[:3, 3] += s * np.asarray(dx)
-        out.append(X)
-    return out
 
 
 def _one_line(e):

@@ -18,6 +18,7 @@ from compliant.tasks import scenario_cell, setup
 from compliant.tasks.experiments import load_config
 from compliant.trajectory.surface import Cylinder, Plane
 from compliant.trajectory.surface_path import SurfacePolyline, SurfaceSpline, SurfaceTrajectory
+from example_robots import line_poses as _line
 from example_robots import needs_example_robots
 
 D2R = math.pi / 180
@@ -41,14 +42,6 @@ def test_check_times_hold_every_vertex_and_step_at_most_the_arc(make):
     assert len(ts) <= traj.length / 0.005 + len(traj.path.points) + 1
 
 
-def _line(robot, q, dx, steps):
-    X0 = robot.fkine(q)
-    out = []
-    for s in np.linspace(0.0, 1.0, steps):
-        X = X0.copy()
-        X[:3, 3] += s * np.asarray(dx)
-        out.append(X)
-    return out
 
 
 def test_a_coarse_step_is_halved_until_the_joints_move_continuously():
