@@ -268,8 +268,8 @@ class FakeWagoCoupler(ServedThread):
             return
         if len(self._clients) >= self.max_clients:
             # full: the longest-idle connection makes room (see the module docstring)
-            self._drop(min(self._last_seen, key=self._last_seen.__getitem__))
             self._count("evicted")
+            self._drop(min(self._last_seen, key=self._last_seen.__getitem__))
         try:
             conn.setblocking(False)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -283,8 +283,8 @@ class FakeWagoCoupler(ServedThread):
     def _drop_idle(self, now: float) -> None:
         for s, seen in list(self._last_seen.items()):
             if now - seen > self.idle_timeout_s:
+                self._count("idle_dropped")  # before the close a client can see
                 self._drop(s)
-                self._count("idle_dropped")
 
     def _serve(self) -> None:
         try:
