@@ -108,6 +108,22 @@ def test_networked_plant_gets_the_loss_hooks():
     assert inner.writes == [0, 1, 2]  # the datagram layer drops them, not the wrapper
 
 
+def test_a_new_ft_sample_with_a_repeated_state_reaches_the_monitor():
+    class Net(Scripted):  # a networked cell whose tick found no newer state, but a newer F/T sample
+        answers_seq = True
+
+        def inject_drops(self, state, torque):
+            pass
+
+        def read(self):
+            k = self.k
+            return PlantReading(0.0, np.zeros(6), np.zeros(6), np.full(6, float(k)), None, 0, 0, k)
+
+    p = FaultyPlant(Net(), ())
+    r = drive(p, 4)
+    assert [x.ft_seq for x in r] == [0, 1, 2, 3] and [x.wrench[0] for x in r] == [0, 1, 2, 3] and r[3].seq == 0
+
+
 # ---- the link monitor's rules -----------------------------------------------------------
 
 
@@ -148,6 +164,11 @@ def test_stale_trips_after_more_than_stale_s(safety, frozen, what):
     mon, out = run_monitor(safety, rs)
     # number 3 repeats from cycle 4 on: 5 stale cycles (20 ms) are allowed, the 6th (24 ms > 20 ms) trips
     assert len(out) == 10 and safety.trip_event.reason == TripReason.STALE and what in safety.trip_event.message
+    # dated on the plant's clock (the readings' t): the last new sample, and the first reading without one
+    gap = mon.as_dict()["stale_trip"]
+    assert gap["stream"] == frozen and gap["last_new_t"] == pytest.approx(3 * T)
+    assert gap["first_not_new_t"] == pytest.approx(4 * T if frozen == "ft" else 3 * T)
+    assert f"plant time {3 * T:.3f} s" in safety.trip_event.message
 
 
 def test_link_loss_rule_more_than_5_in_50(safety):

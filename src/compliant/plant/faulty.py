@@ -86,7 +86,7 @@ class FaultyPlant:
         self._networked = hasattr(plant, "answers_seq")
         self.held = self.lost = 0  # in-process: torque periods held, datagrams lost by this wrapper
         self.injected = {"states_lost": 0, "torques_lost": 0, "ft_stale": 0, "ft_nan": 0, "ft_status": 0, "stalls": 0}
-        self._inner_seq = None
+        self._inner_seq = None  # (seq, ft_seq) of the inner reading `_reading` was made from
         self._reading: Reading | None = None
         self._ft_last: Reading | None = None
         if self._networked and self._loss:  # drop the datagrams themselves
@@ -115,9 +115,16 @@ class FaultyPlant:
         return self.read()
 
     def read(self) -> Reading:
+        """The inner plant's reading with the faults applied, once per new joint state or F/T sample.
+
+        Keyed on both numbers: a networked cell can bring a new F/T sample with a repeated joint state
+        (the controller's tick found no newer state), and that sample must reach the monitor. In
+        process both advance together (`ft_seq = seq`).
+        """
         r = self._p.read()
-        if r.seq != self._inner_seq or self._reading is None:
-            self._inner_seq = r.seq
+        key = (r.seq, r.ft_seq)
+        if key != self._inner_seq or self._reading is None:
+            self._inner_seq = key
             self._reading = self._apply(r)
         return self._reading
 
@@ -203,6 +210,10 @@ class LinkMonitor:
         self._window = deque(maxlen=self.limits.window)
         self._seq = self._ft_seq = self._held = self._lost = self._wall = None
         self.state_stale = self.ft_stale = 0  # consecutive cycles without a new sample
+        # plant times (Reading.t) of the last reading with a new F/T sample and of the first one after it
+        # without (None: the last one was new); a STALE trip keeps them in `stale_trip`
+        self._ft_new_t = self._ft_gap_t = self._state_new_t = None
+        self.stale_trip: dict | None = None
         self._w_good = None
         self.counts = {"cycles": 0, "states_not_new": 0, "ft_not_new": 0, "held": 0, "lost": 0, "late_cycles": 0}
 
@@ -229,6 +240,12 @@ class LinkMonitor:
         self._seq, self._ft_seq, self._held, self._lost = seq, ft_seq, held, lost
         self.state_stale = 0 if new_state else self.state_stale + 1
         self.ft_stale = 0 if new_ft else self.ft_stale + 1
+        if new_state:
+            self._state_new_t = reading.t
+        if new_ft:
+            self._ft_new_t, self._ft_gap_t = reading.t, None
+        elif self._ft_gap_t is None:
+            self._ft_gap_t = reading.t
         c["states_not_new"] += not new_state
         c["ft_not_new"] += not new_ft
         self._window.append(d_lost)
@@ -245,11 +262,15 @@ class LinkMonitor:
         elif not getattr(reading, "ft_ok", True):
             safety.trip(TripReason.NON_FINITE, t, message=f"F/T sample unusable: {getattr(reading, 'ft_reason', '') or 'flagged by the device'}")
         elif self.ft_stale > self._stale_cycles:
+            self.stale_trip = {"stream": "ft", "last_new_t": self._ft_new_t, "first_not_new_t": self._ft_gap_t}
             safety.trip(TripReason.STALE, t, self.ft_stale * self.T, self.limits.stale_s,
-                        f"F/T sample number has not advanced for {self.ft_stale} cycles ({self.ft_stale * self.T * 1e3:.0f} ms)")
+                        f"F/T sample number has not advanced for {self.ft_stale} cycles ({self.ft_stale * self.T * 1e3:.0f} ms; "
+                        f"last new sample with the state of plant time {self._ft_new_t:.3f} s)")
         elif self.state_stale > self._stale_cycles:
+            self.stale_trip = {"stream": "state", "last_new_t": self._state_new_t, "first_not_new_t": self._state_new_t}
             safety.trip(TripReason.STALE, t, self.state_stale * self.T, self.limits.stale_s,
-                        f"joint state has not advanced for {self.state_stale} cycles ({self.state_stale * self.T * 1e3:.0f} ms)")
+                        f"joint state has not advanced for {self.state_stale} cycles ({self.state_stale * self.T * 1e3:.0f} ms; "
+                        f"last new state at plant time {self._state_new_t:.3f} s)")
         elif sum(self._window) > self.limits.max_lost:
             n = sum(self._window)
             safety.trip(TripReason.STALE, t, n, self.limits.max_lost,
@@ -257,4 +278,8 @@ class LinkMonitor:
         return reading
 
     def as_dict(self) -> dict:
-        return dict(self.counts)
+        """The counters, and `stale_trip`: None, or the stream (\"ft\" or \"state\") whose STALE rule tripped with
+        the plant times [s] (`Reading.t`, the plant's clock, which the faults use; the log's and the trip's `t`
+        are the controller's) of its last new sample and of the first reading without one (for a joint
+        state the same: a repeated state repeats its time)."""
+        return {**self.counts, "stale_trip": self.stale_trip}
