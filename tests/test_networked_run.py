@@ -127,22 +127,6 @@ def require_real_time(net):
                     f"server {json.dumps(net['link']['server'])}")
 
 
-def stale_since(trip, log, period_s):
-    """Plant times [s] of the last cycle with a new F/T sample before a STALE trip and of the cycle after it.
-
-    The trip's value is how long, in the controller's cycles, the F/T sample number had not
-    advanced; the log has one row per cycle, so the row that many cycles before the trip's row is
-    the cycle of the last new sample. Its `t` is on the plant's clock, as the dropout's start is: on
-    a starved host the served plant runs behind the controller's clock (seen: 0.13 s of plant time
-    in the 0.3 s of cycles before a trip), and the controller may skip states, so neither the trip's
-    `t` nor a fixed tolerance dates the dropout: the staleness began at the dropout when the last
-    fresh cycle is before it and the next one at or after it.
-    """
-    i_trip = int(np.argmax(log["safety"] != 0))
-    i = i_trip - int(round(trip["value"] / period_s))
-    return float(log["t"][i]), float(log["t"][i + 1])
-
-
 def test_networked_task1_matches_the_in_process_run(tmp_path, netft_cell):
     plant, ft, _ = netft_cell
     cfg = load_config("task1-parallel", None, SHORT, 0)
@@ -211,20 +195,27 @@ def test_modbus_cell_without_truth_logs_nan_and_trips_on_dropout(tmp_path):
     assert t0["value"] == pytest.approx(0.3 + 0.004) and t0["limit"] == 0.3  # more than stale_s of cycles
     assert m["ground_truth"] == "none" and m["contact_lost_s"] is None
     log = read_log(tmp_path / LOG_DIRNAME)
-    last, after = stale_since(t0, log, cfg["control.period_s"])
+    # when the samples stopped, on the plant's clock (the dropout's): the trip's and the log's `t` are the
+    # controller's, which falls behind the plant's on a host that overruns cycles (seen: the plant's 0.5 s
+    # at the controller's 0.408 s), so neither dates the dropout
+    gap = m["monitor"]["stale_trip"]
+    assert gap["stream"] == "ft", gap
+    last, first = gap["last_new_t"], gap["first_not_new_t"]
     st = m["link"]["ft"]
-    at_dropout = last < 0.5 <= after
-    if not at_dropout and st["timeouts"] + st["disconnects"] > 0:
-        pytest.skip(f"the Modbus link went stale at {last:.3f} s of plant time (next cycle {after:.3f} s), not at "
-                    f"the 0.5 s dropout (trip at {t0['t']:.3f} s): polls missed the 2 ms timeout on this host; "
-                    f"link {json.dumps(st)}")
-    assert at_dropout and t0["t"] > 0.5, (last, after)  # the dropout, not the link, stopped the samples
+    at_dropout = last < 0.5 <= first
+    if not at_dropout and st["timeouts"] + st["disconnects"] + st["exceptions"] > 0:
+        pytest.skip(f"the Modbus link went stale at {first:.3f} s of plant time (last new sample {last:.3f} s), "
+                    f"not at the 0.5 s dropout: polls missed the 2 ms timeout on this host; link {json.dumps(st)}")
+    assert at_dropout, gap  # the dropout, not the link, stopped the samples
     assert np.isnan(log["f_true"][:, :3]).all() and np.isnan(log["plate_p"]).all() and np.isnan(log["plate_euler"]).all()
     assert np.isfinite(log["f_e"]).all() and np.abs(log["f_e"][:, :3]).max() < 5.0  # WAGO-read, compensated, no contact yet
-    # every cycle polled the coupler (plus the bias reads); on this shared machine an odd poll can miss the
-    # 2 ms Modbus timeout and reconnect, so count attempts, not successes
-    assert st["reads"] + st["timeouts"] + st["disconnects"] + st["exceptions"] >= len(log["t"])
-    assert st["reads"] >= 0.95 * len(log["t"])
+    # every cycle polled the coupler (plus the bias reads), and every poll is accounted for; on a loaded
+    # host polls miss the 2 ms Modbus timeout (and a failed reconnect waits 0.5 s): fewer good reads are
+    # then explained by the counted failures, never unexplained
+    n = len(log["t"])
+    failed = sum(st[k] for k in ("timeouts", "disconnects", "exceptions", "connect_failures", "offline"))
+    assert st["polls"] >= n and st["polls"] == st["reads"] + failed, st
+    assert st["reads"] >= 0.95 * n or st["timeouts"] + st["disconnects"] > 0, st
     session = json.loads(re.search(r"session (\{.*\})", out).group(1))
     assert session["end"] == "bye" and session["cycles"] >= len(log["t"])
 

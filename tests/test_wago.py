@@ -401,6 +401,8 @@ def test_timeout_connection_loss_and_reconnect():
         s = rd.read()
         assert not s.ok and "connection lost" in s.reason and rd.stats()["disconnects"] == 1
         assert rd.read().ok  # first reconnect attempt is immediate
+        st = rd.stats()  # every poll is accounted for
+        assert st["polls"] == sum(st[k] for k in ("reads", "timeouts", "disconnects", "exceptions", "connect_failures", "offline"))
         rd.close()
         with pytest.raises(DeviceError, match="closed"):
             rd.read()
@@ -416,6 +418,8 @@ def test_no_server_and_raise_mode():
         assert not s.ok and "not connected" in s.reason
         s = rd.read()
         assert not s.ok and "waiting to reconnect" in s.reason  # rate-limited, no blocking
+        st = rd.stats()
+        assert (st["polls"], st["connect_failures"], st["offline"], st["reads"]) == (2, 1, 1, 0)
     with WagoFTReader("127.0.0.1", port, scaling=scaling, timeout_s=0.02, on_error="raise") as rd:
         with pytest.raises(DeviceError, match="not connected"):
             rd.read()

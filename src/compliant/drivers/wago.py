@@ -17,6 +17,12 @@ Failures never block the control loop for more than `timeout_s`:
 - a channel at a full-scale code (0x8000 or 0x7FF8) is over range: the values
   are returned with `ok=False`.
 
+`stats()` accounts for every poll: `polls` = `reads` (successful, saturated
+ones included) + `timeouts` + `disconnects` + `exceptions` +
+`connect_failures` (a connect that failed; pymodbus uses `timeout_s` for the
+connect too) + `offline` (polls while waiting to reconnect). A failed
+reconnect leaves the sensor without samples for `reconnect_interval_s`.
+
 `seq` counts successful reads; `status` is 0 (the analog path has no status
 word). `bias()` is a local software bias (the bus carries no bias command).
 """
@@ -98,8 +104,8 @@ class WagoFTReader:
         self._connected = self._ever_connected = False
         self._next_attempt = 0.0  # monotonic time of the next allowed connect
         self._closed = False
-        self.reads = self.timeouts = self.disconnects = self.exceptions = 0
-        self.reconnects = self.saturated = 0
+        self.polls = self.reads = self.timeouts = self.disconnects = self.exceptions = 0
+        self.reconnects = self.saturated = self.connect_failures = self.offline = 0
 
     # ---- connection -------------------------------------------------------
     def connect(self) -> bool:
@@ -108,6 +114,7 @@ class WagoFTReader:
             raise DeviceError("WagoFTReader is closed")
         self._next_attempt = time.monotonic() + self.reconnect_interval_s
         self._connected = bool(self._client.connect())
+        self.connect_failures += not self._connected
         return self._connected
 
     def _lose_connection(self) -> None:
@@ -130,8 +137,10 @@ class WagoFTReader:
         """The six raw registers, or a failure reason (connection handled here)."""
         if self._closed:
             raise DeviceError("WagoFTReader is closed")
+        self.polls += 1
         if not self._connected:
             if time.monotonic() < self._next_attempt:
+                self.offline += 1
                 return "disconnected (waiting to reconnect)"
             was = self._ever_connected
             if not self.connect():
@@ -203,10 +212,13 @@ class WagoFTReader:
 
     def stats(self) -> dict:
         return {
+            "polls": self.polls,
             "reads": self.reads,
             "timeouts": self.timeouts,
             "disconnects": self.disconnects,
             "exceptions": self.exceptions,
+            "connect_failures": self.connect_failures,
+            "offline": self.offline,
             "reconnects": self.reconnects,
             "saturated": self.saturated,
         }
