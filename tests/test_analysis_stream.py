@@ -11,6 +11,7 @@ from compliant.analysis import compute_metrics, export, figures, read_log, strea
 from compliant.analysis.log import LogWriter
 from compliant.analysis.stream import ExactMedian, PairwiseSum, log_chunks
 from compliant.analysis.view import log_view
+from compliant.errors import ConfigError
 
 DT = 0.004
 COLS = {"t": "float64", "phase": "int8", "e_pos": "float64", "e_f": "float64", "p": 3, "p_ref": 3,
@@ -226,3 +227,22 @@ def test_chunks_of_a_log_on_disk_are_bounded_and_in_order(tmp_path):
     got = list(log_chunks(d, ["t", "p"], chunk_rows=1000))
     assert all(len(c["t"]) <= 1000 + 250 for c in got) and len(got) > 5
     np.testing.assert_array_equal(np.concatenate([c["p"] for c in got]), log["p"])
+
+
+def test_parts_read_ahead_on_threads_give_the_same_blocks_and_a_damaged_part_stops_in_order(tmp_path, monkeypatch):
+    log = long_log(20.0)
+    path = write(log, tmp_path / "log", flush_every=100)  # 57 parts
+    blocks = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(stream, "READ_THREADS", threads)
+        blocks[threads] = list(log_chunks(path, ["t", "p"], chunk_rows=300))
+    assert len(blocks[1]) == len(blocks[2]) > 10
+    for a, b in zip(blocks[1], blocks[2]):
+        assert a["t"].tobytes() == b["t"].tobytes() and a["p"].tobytes() == b["p"].tobytes()
+    bad = sorted(path.glob("part-*.parquet"))[30]
+    bad.write_bytes(bad.read_bytes()[:200])  # truncated: no footer
+    seen = []
+    with pytest.raises(ConfigError, match=f"log part .*{bad.name} cannot be read"):
+        for c in log_chunks(path, ["t"], chunk_rows=100):
+            seen.append(c["t"])
+    assert np.array_equal(np.concatenate(seen), log["t"][:3000])  # every part before the damaged one, in order

@@ -6,6 +6,11 @@ cycle: 0.6 GB for an hour at 250 Hz); what reads it back after the run
 consecutive row blocks of a log directory (one Parquet part at a time, a few
 thousand rows a block) or of an in-memory log (views, no copy), group name ->
 `(n,)` or `(n, k)` array as `read_log` gives them, for the groups asked for.
+A run writes a part a second (`LogWriter.flush_every`), so an hour's log is
+thousands of small files whose per-file cost (the footer, one column chunk
+per column) dominates the read: the parts are read on `READ_THREADS` threads
+(pyarrow releases the GIL) up to `READ_AHEAD` parts ahead of the consumer, in
+order, so memory stays bounded and the blocks are the same.
 
 Exact reductions. The metrics are NumPy's batch figures (`a.mean()`,
 `a.std()`, `np.median`), and a streamed sum generally differs from them in
@@ -22,7 +27,10 @@ points depend on `n` only, so `n` must be known first (a counting pass).
 
 from __future__ import annotations
 
+import os
+from collections import deque
 from collections.abc import Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +42,8 @@ from .log import _parts, _read_part, _resolve, read_schema
 __all__ = ["CHUNK_ROWS", "log_chunks", "log_groups", "PairwiseSum", "ExactMedian", "is_log_path"]
 
 CHUNK_ROWS = 8192  # rows per block: ~0.7 MB for every column of the thesis's log
+READ_THREADS = min(2, os.cpu_count() or 1)  # parts read at once (1: in the caller's thread)
+READ_AHEAD = 8  # parts read ahead of the consumer: ~1 MB of a second's part each
 _PW_BLOCK = 128    # NumPy's PW_BLOCKSIZE
 
 
@@ -78,8 +88,7 @@ def log_chunks(log, names, chunk_rows: int | None = None) -> Iterator[dict[str, 
     files = _parts(p) if p.is_dir() else [p]
     pending: list = []
     rows = 0
-    for file in files:
-        table = _read_part(lambda f: pq.ParquetFile(f).read(columns=flat, use_threads=False), file)
+    for table in _read_parts(files, flat):
         pending.append(table)
         rows += table.num_rows
         if rows >= chunk_rows:
@@ -87,6 +96,30 @@ def log_chunks(log, names, chunk_rows: int | None = None) -> Iterator[dict[str, 
             pending, rows = [], 0
     if pending and rows:
         yield _groups(pending, names, cols)
+
+
+def _read_parts(files, flat, threads: int | None = None, ahead: int = READ_AHEAD):
+    """The columns `flat` of each part file, in order; read on `threads` threads up to `ahead` parts ahead."""
+    def read(file):
+        return _read_part(lambda f: pq.ParquetFile(f).read(columns=flat, use_threads=False), file)
+
+    threads = READ_THREADS if threads is None else threads
+    if threads < 2 or len(files) < 2:
+        yield from map(read, files)
+        return
+    with ThreadPoolExecutor(threads, thread_name_prefix="log-read") as pool:
+        it = iter(files)
+        queued = deque(pool.submit(read, f) for _, f in zip(range(ahead), it))
+        try:
+            while queued:
+                table = queued.popleft().result()  # a damaged part raises here, in order
+                nxt = next(it, None)
+                if nxt is not None:
+                    queued.append(pool.submit(read, nxt))
+                yield table
+        finally:
+            for f in queued:  # a consumer that stops early: the rest is not read
+                f.cancel()
 
 
 def _groups(tables, names, cols) -> dict[str, np.ndarray]:
