@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("runtime", ("compliant.runtime",)),
     ("analysis", ("compliant.analysis",)),
     ("tasks", ("compliant.tasks",)),
+    ("viewer", ("compliant.viewer",)),
     ("studies", ("compliant.studies",)),
     ("bench", ("compliant.bench",)),
     ("app", ("compliant.app",)),
