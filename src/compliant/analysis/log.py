@@ -282,6 +282,7 @@ class LogWriter:
         self._vec = {c.name: (c.width if c.components else 0) for c in self.columns}
         self._use(self._new_buffers())
         self._n = 0
+        self._last_full = None  # (buffers, index) of the last row of the last flushed part (`last_row`)
         self._part = 0
         self.rows_written = 0
         self.closed = False
@@ -352,6 +353,20 @@ class LogWriter:
         if self._n == self.flush_every:
             self.flush()
 
+    def last_row(self) -> dict[str, np.ndarray] | None:
+        """The row appended last, group -> value (a scalar, or a view of a vector), None before the first.
+
+        For a reader beside the producer (the runner's `watch` hook, the live viewer): the views stay
+        valid until the next append or flush; the part in flight is only read by the writer thread.
+        """
+        if self._n:
+            bufs, i = self._bufs, self._n - 1
+        elif self._last_full is not None:
+            bufs, i = self._last_full
+        else:
+            return None
+        return {c.name: (bufs[c.name][i] if c.components else bufs[c.name][i, 0]) for c in self.columns}
+
     def _check_open(self) -> None:
         """Refuse a row once the log is closed or its writer failed (every append says so)."""
         if self.closed:
@@ -392,6 +407,7 @@ class LogWriter:
             self._jobs.put((final, full, n))
         self._part += 1
         self._n = 0
+        self._last_full = (full if self._thread is not None else self._bufs, n - 1)
         return final
 
     def _writer(self) -> None:

@@ -83,11 +83,14 @@ class Replay:
         self.label = (f"{cfg.get('experiment.name', '?')} ({cfg.get('experiment.scheme', '?')}, "
                       f"seed {cfg.get('seed', 0)})")
         self._tool = spring_tool  # robot 1's Tool when it has the spring (its length model), else None
-        self._check_schema()
-        self._index_parts()
+        if log_dir is not None:  # None: a run still going, its rows given to `apply_row` (`from_config`)
+            self._check_schema()
+            self._index_parts()
+        else:
+            self.t = np.zeros(0)
         self._index_model()
         self._cache: OrderedDict[int, dict[str, np.ndarray]] = OrderedDict()
-        if len(self.t) == 0:
+        if log_dir is not None and len(self.t) == 0:
             raise ConfigError(f"run {self.run_dir}: its log holds no rows (the run ended before its first flush)")
 
     # ------------------------------------------------------------------ building
@@ -107,6 +110,13 @@ class Replay:
         cell = build_cell(cfg, int(cfg["seed"]))
         tool = cell.robot1.tool if cell.robot1.tool is not None and cell.robot1.tool.spring else None
         return cls(d, cfg, cell.model, log_dir, cell.n1, cell.n2, tool)
+
+    @classmethod
+    def from_config(cls, cfg: dict, out_dir=None) -> Replay:
+        """The cell of configuration `cfg` without a log (a run in progress): rows go to `apply_row`."""
+        cell = build_cell(cfg, int(cfg.get("seed", 0)))
+        tool = cell.robot1.tool if cell.robot1.tool is not None and cell.robot1.tool.spring else None
+        return cls(out_dir or ".", cfg, cell.model, None, cell.n1, cell.n2, tool)
 
     def _check_schema(self) -> None:
         cols = {c.name: c for c in read_schema(self.log_dir)}
@@ -210,18 +220,22 @@ class Replay:
     def apply(self, i: int) -> None:
         """Put row i's logged state into `data.qpos` (see the module doc) and run `mj_kinematics`."""
         part, j = self._row(i)
+        self.apply_row({k: part[k][j] for k in _STATE})
+
+    def apply_row(self, row) -> None:
+        """`apply` of a row given as its values (group -> value: q, q2, plate_p, plate_euler, f_e)."""
         m, d = self.model, self.data
         d.qpos[:] = self._qpos0
-        d.qpos[self._q1] = part["q"][j]
+        d.qpos[self._q1] = row["q"]
         if self._q2 is not None:
-            q2 = part["q2"][j]
+            q2 = row["q2"]
             if np.all(np.isfinite(q2)):
                 d.qpos[self._q2] = q2
         if self._spring is not None:
-            self._set_spring(part["f_e"][j])
+            self._set_spring(row["f_e"])
         mujoco.mj_kinematics(m, d)
         if self._pad is not None:
-            p, eul = part["plate_p"][j], part["plate_euler"][j]
+            p, eul = row["plate_p"], row["plate_euler"]
             if np.all(np.isfinite(p)) and np.all(np.isfinite(eul)):
                 self._set_pad(_pose(euler_to_rot(eul, "XYZ"), p))
                 mujoco.mj_kinematics(m, d)

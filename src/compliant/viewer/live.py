@@ -1,0 +1,70 @@
+"""`compliant run ... --view`: the run streamed to Rerun while it goes (the runner's `watch` hook).
+
+`LiveView(cfg, sink)` is called with every logged row (`tasks.runner.Experiment`'s `watch`); every
+`every`-th row (default: the control rate over `DEFAULT_FPS`, every 8th cycle at 250 Hz) it takes the
+row just logged (`LogWriter.last_row`), poses its own copy of the run's cell with it
+(`scene.Replay.apply_row`: a cell built from the same configuration and seed before the run, its own
+`MjData`, so it never touches the plant's while the period's physics runs beside it) and buffers a
+frame (`recording.Recorder`). Frames are sent once a second of wall time (one Rerun call per entity:
+a call costs about a millisecond however many frames it holds), and at `close`. The sink is the
+native viewer (spawned) or an .rrd file; what is written is the same recording `compliant view`
+writes of a finished run (entities: `recording`). `bench.viewer` measures what it costs a run.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from pathlib import Path
+
+from .recording import DEFAULT_FPS, Recorder, rerun_module
+from .scene import Replay
+
+__all__ = ["LiveView", "FLUSH_S"]
+
+FLUSH_S = 1.0  # wall seconds between sends
+
+
+class LiveView:
+    """The runner's `watch(ex, t, phase, e_pos, e_f)` that streams to Rerun; never stops the run.
+
+    `sink`: a path (an .rrd file, written), "spawn" (the native viewer, started if not running) or a
+    `rerun.RecordingStream` already connected. `fps`: frames per second of simulated time.
+    """
+
+    def __init__(self, cfg: dict, sink, fps: float = DEFAULT_FPS, flush_s: float = FLUSH_S, name: str | None = None):
+        rr = rerun_module()
+        self.replay = Replay.from_config(cfg)
+        self.every = max(1, int(round(1.0 / (fps * cfg["control.period_s"]))))
+        if isinstance(sink, rr.RecordingStream):
+            self.rec = sink
+        else:
+            self.rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
+            if sink == "spawn":
+                self.rec.spawn()
+            else:
+                self.rec.save(Path(sink))
+        self.rec.send_recording_name(name or cfg.get("experiment.name", "run"))
+        self.recorder = Recorder(self.rec, self.replay.model, rr)
+        self.recorder.static()
+        self.flush_s = float(flush_s)
+        self._k = -1
+        self._sent = time.perf_counter()
+
+    def __call__(self, ex, t, phase, e_pos, e_f) -> bool:
+        self._k += 1
+        if self._k % self.every:
+            return False
+        row = ex.log.last_row()
+        self.replay.apply_row(row)
+        self.recorder.add(row, self.replay.data)
+        now = time.perf_counter()
+        if now - self._sent >= self.flush_s:
+            self.recorder.flush()
+            self._sent = now
+        return False
+
+    def close(self) -> None:
+        """Send what is left and close the stream (the file is complete after this)."""
+        self.recorder.close()
+        self.rec.disconnect()
