@@ -114,6 +114,17 @@ def _study_args(sub) -> None:
     tu.add_argument("--out", type=_path("folder"), help="output folder (default runs/tune-<name>/); new, empty, or this tuning's to resume it")
 
 
+def _view_args(sub) -> None:
+    """`compliant view` (compliant.viewer; app/view_command.py)."""
+    vw = sub.add_parser("view", help="replay a run in 3D with its signals on one timeline (Rerun; pip install 'compliant[view]')")
+    vw.add_argument("run_dir", help="a run's folder (written by `compliant run`)")
+    vw.add_argument("--save", metavar="FILE", type=_path("file"), help="write the recording to FILE.rrd (open it with `rerun FILE.rrd`) "
+                    "instead of streaming to the viewer; its folder must exist")
+    vw.add_argument("--fps", type=_seconds(True, " (frames per second of simulated time)"), help="frames per second (default 30)")
+    vw.add_argument("--from", dest="t_from", type=_seconds(False), metavar="S", help="start at S seconds of the run (default: its start)")
+    vw.add_argument("--to", dest="t_to", type=_seconds(False), metavar="S", help="end at S seconds of the run (default: its end)")
+
+
 def _weights(text: str) -> tuple[float, float]:
     try:
         w = tuple(float(x) for x in text.split(","))
@@ -147,6 +158,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--ft", help="netft://HOST:PORT or modbus://HOST:PORT wrench sensor (with --plant)")
     run.add_argument("--key", metavar="FILE", help="robot-link key file shared with serve-cell (with --plant; default $COMPLIANT_KEY_FILE, else ~/.config/compliant/cell.key)")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC", help="inject a fault, e.g. ft-dropout@12s:0.2s, packet-loss:5%%, ft-nan@10s, overrun@8s:20ms")
+    run.add_argument("--view", action="store_true", help="stream the run to the 3D viewer (Rerun) while it goes; "
+                     "without a display into OUT/view.rrd (pip install 'compliant[view]')")
+    _view_args(sub)
     srv = sub.add_parser("serve-cell", help="serve the simulated cell as a robot controller on UDP, with its F/T device (for run --plant)")
     srv.add_argument("name", nargs="?", help="experiment whose cell to serve (default: the schema's defaults); use the one you will run")
     srv.add_argument("--config", help="TOML file whose keys override the experiment's")

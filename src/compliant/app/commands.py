@@ -18,7 +18,7 @@ from ..tasks.schema import reference
 from ..tasks.setup import cell_config, check_scenario
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
-from . import serve_cell, study_commands
+from . import serve_cell, study_commands, view_command
 from .outdirs import check_compare_dir, check_export_out, check_out_dir, check_out_file, make_out_dir
 
 
@@ -70,14 +70,18 @@ def cmd_run(args) -> int:
         PlantRig(cfg, getattr(args, "plant", None), getattr(args, "ft", None), getattr(args, "fault", None) or [],
                  key_file=key_file)
         check_out_dir(out, overwrite)
+    views = view_command.live_view(args, cfgs, outs)  # --view: the stream of each run (checked here)
 
     results = []
-    for name, cfg, out in zip(names, cfgs, outs):
+    for name, cfg, out, view in zip(names, cfgs, outs, views):
         make_out_dir(out, overwrite)
-        res = runner.run_experiment(cfg, out, progress=not args.quiet, plant=getattr(args, "plant", None), ft=getattr(args, "ft", None), faults=getattr(args, "fault", None) or [],
-                                    key_file=key_file)
+        try:
+            res = runner.run_experiment(cfg, out, progress=not args.quiet, plant=getattr(args, "plant", None), ft=getattr(args, "ft", None), faults=getattr(args, "fault", None) or [],
+                                        key_file=key_file, watch=view.start() if view else None)
+        finally:
+            streamed = view.close() if view else None
         results.append((name, res))
-        print(f"{name}: wrote {out}")
+        print(f"{name}: wrote {out}" + (f"; {streamed}" if streamed else ""))
     print(side_by_side([(n, r.metrics) for n, r in results], THESIS_RESULTS, quiet=args.quiet))
     return 0 if all(r.metrics.get("completed") for _, r in results) else 1
 
@@ -129,6 +133,7 @@ COMMANDS = {
     "compare": cmd_compare,
     "export": cmd_export,
     "bench": cmd_bench,
+    "view": view_command.cmd_view,
     "sweep": study_commands.cmd_sweep,
     "tune": study_commands.cmd_tune,
 }

@@ -1,0 +1,100 @@
+"""`compliant view RUN [--save FILE] [--fps N] [--from S] [--to S]` and what `run --view` needs.
+
+The run's Rerun recording (`viewer.recording`): with `--save FILE` written to FILE (an .rrd, which
+`rerun FILE` or the web viewer opens, on any machine); without it streamed to the native viewer,
+which is spawned where there is a display. Headless without `--save`: one line saying so. Every
+check comes before anything is written; the file is written beside its name and renamed at the end,
+so a failed or interrupted recording leaves no partial FILE.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import uuid
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..viewer.live import LiveView
+from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module
+from ..viewer.scene import Replay
+from .outdirs import check_out_file
+
+VIEW_FILE = "view.rrd"  # `run --view` on a machine without a display: the stream goes to <run>/view.rrd
+
+
+def has_display() -> bool:
+    """Whether a native viewer window can open here (X11 or Wayland on Linux; always on macOS, Windows)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _check_save(save: str) -> Path:
+    path = Path(save)
+    if path.suffix != ".rrd":
+        raise ConfigError(f"--save {save!r}: valid: a file name ending in .rrd (a Rerun recording)")
+    check_out_file(path, "--save")
+    return path
+
+
+def cmd_view(args) -> int:
+    rr = rerun_module()
+    save = None if args.save is None else _check_save(args.save)
+    if save is None and not has_display():
+        raise ConfigError("no display here for the viewer: write the recording with --save FILE.rrd "
+                          "and open it where there is one (rerun FILE.rrd)")
+    replay = Replay.from_run(args.run_dir)
+    fps = DEFAULT_FPS if args.fps is None else args.fps
+    rows = replay.rows(args.t_from, args.t_to, fps)
+    rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
+    tmp = None
+    if save is None:
+        rec.spawn()
+    else:
+        tmp = save.with_name(f".{save.name}.tmp")
+        rec.save(tmp)
+    rec.send_recording_name(replay.label)
+    try:
+        r = record_replay(replay, rows, rec, rr)
+        rec.disconnect()
+    except BaseException:
+        rec.disconnect()
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        raise
+    where = "the viewer"
+    if tmp is not None:
+        os.replace(tmp, save)
+        where = f"{save} ({save.stat().st_size / 1e6:.1f} MB; open it with `rerun {save}`)"
+    print(f"{replay.label}: {r.frames} frames, t = {r.t_first:.3f} .. {r.t_last:.3f} s, to {where}")
+    return 0
+
+
+def live_view(args, cfgs, outs) -> list:
+    """`run --view`: one LiveView per run (None without --view), checked before any run starts."""
+    if not getattr(args, "view", False):
+        return [None] * len(cfgs)
+    rerun_module()
+    if getattr(args, "plant", None) is not None or getattr(args, "fault", None):
+        raise ConfigError("--view streams a run of the in-process cell; valid: without --plant and --fault "
+                          "(view a networked or faulted run afterwards: compliant view RUN)")
+    return [_LazyView(cfg, out) for cfg, out in zip(cfgs, outs)]
+
+
+class _LazyView:
+    """A LiveView made when its run starts (its file goes into the run's folder, created by then)."""
+
+    def __init__(self, cfg, out):
+        self.cfg, self.out = cfg, Path(out)
+        self.sink = "spawn" if has_display() else self.out / VIEW_FILE
+        self.view = None
+
+    def start(self):
+        self.view = LiveView(self.cfg, self.sink)
+        return self.view
+
+    def close(self) -> str:
+        if self.view is not None:
+            self.view.close()
+        return "streamed to the viewer" if self.sink == "spawn" else f"streamed to {self.sink} (no display; rerun {self.sink})"
