@@ -218,3 +218,28 @@ def test_every_geom_type_becomes_a_rerun_shape():
     assert len(mesh.triangle_indices.as_arrow_array()) == m.mesh_facenum[0]
     assert geom_archetype(rr, m, 1).colors.as_arrow_array().to_pylist()[0] == 0xFF0000FF
 
+
+
+def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
+    from compliant.bench import report
+    from compliant.bench import viewer as bvw
+
+    floor = iter([100.0, 200.0, 100.0])
+    view = iter([105.0, 230.0, 101.0])
+
+    def fake(us):
+        return {"wall_us_per_cycle": us, "cycles": 10, "sim_time_s": 0.04, "completed": True, "frames": 2,
+                "recording_mb": 0.1, "close_s": 0.01}
+
+    monkeypatch.setattr(bvw, "run_once", lambda name, over: fake(next(floor)))
+    monkeypatch.setattr(bvw, "_streamed", lambda over: fake(next(view)))
+    sec = bvw.run(rounds=3)
+    assert sec["x_floor_rounds"] == pytest.approx([1.05, 1.15, 1.01])
+    assert sec["x_floor"] == pytest.approx(1.05)  # the median of the per-round ratios
+    assert sec["x_floor_best"] == pytest.approx(1.01)
+    (t,) = report.targets({"sections": {"viewer": sec}})
+    assert t["passed"] and t["limit"] == 1.10
+    assert "x floor 1.050" in "\n".join(report._viewer_section(sec))
+    monkeypatch.setattr(bvw, "_rerun_installed", lambda: False)
+    assert bvw.run(rounds=1)["skipped"]
+    assert report.targets({"sections": {"viewer": bvw.run(rounds=1)}}) == []

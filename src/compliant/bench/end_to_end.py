@@ -42,11 +42,12 @@ def _config(name: str, overrides=(), seed: int = 0) -> dict:
 
 
 def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = None,
-             profile: cProfile.Profile | None = None) -> dict:
-    """One run of experiment `name` in a temporary directory; the runner's timing metrics."""
+             profile: cProfile.Profile | None = None, watch=None) -> dict:
+    """One run of experiment `name` in a temporary directory; the runner's timing metrics (`watch`: the
+    runner's hook, `bench.viewer`)."""
     cfg = _config(name, overrides, seed)
     with tempfile.TemporaryDirectory(prefix="compliant-bench-") as d:
-        ex = Experiment(cfg, Path(d))
+        ex = Experiment(cfg, Path(d), watch=watch)
         prog = Progress(1.0, False, name)
         if sampler is not None:
             with sampler:

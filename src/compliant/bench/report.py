@@ -49,6 +49,9 @@ def targets(res: dict) -> list[dict]:
             lim = sc["targets_x_floor"].get(run["experiment"])
             if lim is not None:
                 out.append(_target(run["experiment"], f"us per period / {sc['floor']}", run["x_floor"], lim, "x", "<="))
+    vw = res.get("sections", {}).get("viewer")
+    if vw and not vw.get("skipped"):  # issue 19: run --view at most 1.10x the run without it
+        out.append(_target(f"{vw['experiment']} --view", "us per period / without", vw["x_floor"], vw["target_x_floor"], "x", "<="))
     ml = res.get("sections", {}).get("memory_length")
     if ml:  # a run's peak memory independent of its length; the longest run's end-of-run work in seconds
         out.append(_target(ml["experiment"], "peak RSS longest / shortest run", ml["rss_ratio"], ml["target_ratio"], "x", "<="))
@@ -127,6 +130,17 @@ def _scenarios_section(sec: dict) -> list[str]:
     lines.append("  us / period: the runner loop's wall time per control period; MuJoCo us: the physics part "
                  "(physics thread); x floor: median of the per-round ratios; x best: best run / the floor's best run")
     return lines
+
+
+def _viewer_section(sec: dict) -> list[str]:
+    head = f"Streaming to the 3D viewer (run --view into an .rrd file), {sec['experiment']} shortened"
+    if sec.get("skipped"):
+        return [head, f"  skipped: {sec['skipped']}"]
+    return [head + f"; median of {sec['rounds']} interleaved round(s)",
+            f"  without {sec['floor_us_per_cycle']:.0f} us / period, with {sec['view_us_per_cycle']:.0f} us / period: "
+            f"x floor {sec['x_floor']:.3f} (x best {sec['x_floor_best']:.3f}; target <= {sec['target_x_floor']:g}x)",
+            f"  {sec['frames']} frames over {sec['sim_time_s']:.1f} s simulated, final send {1e3 * sec['close_s']:.0f} ms, "
+            f"recording {sec['recording_mb']:.2f} MB" + ("" if sec["completed"] else "  (a run did not complete)")]
 
 
 def _link_section(sec: dict) -> list[str]:
@@ -241,6 +255,8 @@ def format_report(res: dict) -> str:
         lines += _e2e_section(S["end_to_end"]) + [""]
     if "scenarios" in S:
         lines += _scenarios_section(S["scenarios"]) + [""]
+    if "viewer" in S:
+        lines += _viewer_section(S["viewer"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
     if "memory_length" in S:

@@ -21,14 +21,15 @@ What a recording holds (entity paths):
   up to that time without a strip of the whole run being logged per frame.
 - ``world/f_e``: the contact force `f_e` (its force part) as an arrow at
   the tip, `FORCE_SCALE_M_PER_N` metres per newton (1 cm per N: 30 N draws
-  30 cm), labelled with its magnitude.
+  30 cm).
 - ``world/C``: the compliance frame in use, at the tip, with its axes:
   from the log's `frame_euler` columns where the run had a moving frame,
   else W's axes (the thesis's fixed frame; a scenario's surface frame is
   not in its log, a simplification).
-- ``signals/force_n/f_e``, ``signals/force_n/f_ref`` (along y_C),
-  ``signals/e_f_n``, ``signals/e_pos_mm``, ``signals/e_rot_deg/{phi,theta,psi}``
-  (tip orientation minus its reference, XYZ Euler angles, wrapped),
+- ``signals/force_n`` (two series: f_e and f_ref along y_C, or, where the
+  log has no frame, along the force reference's direction, the contact axis),
+  ``signals/e_f_n``, ``signals/e_pos_mm``, ``signals/e_rot_deg`` (three
+  series: tip orientation minus its reference, XYZ Euler angles, wrapped),
   ``signals/phase`` (the code) and ``events/phase`` (a text line at each
   change of phase).
 
@@ -247,7 +248,10 @@ class Recorder:
         for k in np.flatnonzero(np.isfinite(fe).all(axis=1)):  # a moving compliance frame's rows
             R[k] = euler_to_rot(fe[k], "XYZ")
         rec.send_columns("world/C", indexes=idx, columns=rr.Transform3D.columns(translation=p, mat3x3=R.reshape(K, 9)))
-        y = R[:, :, 1]  # the force axis y_C
+        y = R[:, :, 1].copy()  # the force axis y_C ...
+        n_ref = np.linalg.norm(f_ref, axis=1)
+        along = ~np.isfinite(fe).all(axis=1) & (n_ref > 1e-9)  # ... or, without a logged frame, the reference's
+        y[along] = f_ref[along] / n_ref[along, None]
         e_rot = np.rad2deg(_wrap(B[:, _COL["euler"]] - B[:, _COL["euler_ref"]]))
         phase = B[:, 1]
         cols = {"signals/force_n": np.stack([(y * f).sum(1), (y * f_ref).sum(1)], axis=1),
