@@ -81,6 +81,32 @@ _PORT = _int_in(0, 65535, " (0: ephemeral)")
 _SEED = _int_in(0, 2**32 - 1)
 
 
+def _size(text: str) -> tuple[int, int]:
+    """argparse type: WIDTHxHEIGHT in pixels, each even and in [16, 4096]."""
+    valid = "WIDTHxHEIGHT in pixels, e.g. 640x480 (each even, 16 to 4096)"
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; valid: {valid}") from None
+    if not all(16 <= v <= 4096 and v % 2 == 0 for v in (w, h)):
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; valid: {valid}")
+    return w, h
+
+
+def _render_args(sub) -> None:
+    """`compliant render` (compliant.viewer; app/view_commands.py)."""
+    r = sub.add_parser("render", help="a video of a finished run from its log (offscreen MuJoCo, no re-simulation)")
+    r.add_argument("run_dir", help="a run folder written by `compliant run`")
+    r.add_argument("--out", metavar="FILE.mp4", type=_path("file"), help="video file (default <run_dir>/render.mp4; its folder must exist)")
+    r.add_argument("--fps", type=_seconds(True, " (frames per second)"), default=30.0, help="frames per second of run time (default 30)")
+    r.add_argument("--camera", default="cell", metavar="NAME",
+                   help="cell (default), tool, front, side, top, or a camera of the model (an unknown name lists them)")
+    r.add_argument("--from", dest="t_from", type=_seconds(False), metavar="S", help="start at this run time [s] (default: the log's start)")
+    r.add_argument("--to", dest="t_to", type=_seconds(False), metavar="S", help="end at this run time [s] (default: the log's end)")
+    r.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="frame size in pixels (default 640x480)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar (the final line still prints)")
+
+
 def _study_args(sub) -> None:
     """`compliant sweep` and `compliant tune` (compliant.studies; app/study_commands.py)."""
     common = _Parser(add_help=False)
@@ -174,6 +200,7 @@ def _parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", metavar="FILE", type=_path("file"), help="output file (default <run_dir>/log.csv or log.mat; its folder must exist); "
                      "csv also writes <FILE stem>.units.json")
     _study_args(sub)
+    _render_args(sub)
     sub.add_parser("config-reference", help="print the configuration reference (Markdown, generated from the schema)")
     bench = sub.add_parser("bench", help="speed and memory figures beside their floors (Pinocchio, mj_step) and targets")
     bench.add_argument("--quick", action="store_true", help="about a minute instead of about five")

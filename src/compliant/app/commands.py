@@ -18,7 +18,7 @@ from ..tasks.schema import reference
 from ..tasks.setup import cell_config, check_scenario
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
-from . import serve_cell, study_commands
+from . import serve_cell, study_commands, view_commands
 from .outdirs import check_compare_dir, check_export_out, check_out_dir, check_out_file, make_out_dir
 
 
@@ -131,6 +131,7 @@ COMMANDS = {
     "bench": cmd_bench,
     "sweep": study_commands.cmd_sweep,
     "tune": study_commands.cmd_tune,
+    "render": view_commands.cmd_render,
 }
 
 

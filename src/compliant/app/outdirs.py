@@ -24,7 +24,8 @@ from ..analysis.log import LOG_DIRNAME, RUN_MARKERS, looks_like_run
 from ..errors import ConfigError
 
 RUN_FIGURES = ("overview.png", "position_error.png", "force_y.png", "travel_y.png", "orientation_error.png")  # plot_run
-RUN_FILES = ("config.toml", "metrics.json", "identification.json", "log.csv", "log.units.json", "log.mat", *RUN_FIGURES)
+RUN_FILES = ("config.toml", "metrics.json", "identification.json", "log.csv", "log.units.json", "log.mat", *RUN_FIGURES,
+             "render.mp4")  # `compliant render`'s default video
 LOG_FILE_RE = re.compile(r"^(_schema\.json|part-\d{5,}\.parquet|\.part-\d{5,}\.parquet\.tmp)$")  # analysis.log
 
 
