@@ -229,7 +229,7 @@ def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
 
     def fake(us):
         return {"wall_us_per_cycle": us, "cycles": 10, "sim_time_s": 0.04, "completed": True, "frames": 2,
-                "recording_mb": 0.1, "close_s": 0.01}
+                "recording_mb": 0.1, "close_s": 0.01, "hook_us_per_cycle": 2.0}
 
     monkeypatch.setattr(bvw, "run_once", lambda name, over: fake(next(floor)))
     monkeypatch.setattr(bvw, "_streamed", lambda over: fake(next(view)))

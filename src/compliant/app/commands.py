@@ -18,7 +18,7 @@ from ..tasks.schema import reference
 from ..tasks.setup import cell_config, check_scenario
 from ..tasks.summary import side_by_side
 from ..tasks.template import scenario_template
-from . import serve_cell, study_commands, view_command
+from . import serve_cell, study_commands, view_command, view_commands
 from .outdirs import check_compare_dir, check_export_out, check_out_dir, check_out_file, make_out_dir
 
 
@@ -136,6 +136,7 @@ COMMANDS = {
     "view": view_command.cmd_view,
     "sweep": study_commands.cmd_sweep,
     "tune": study_commands.cmd_tune,
+    "render": view_commands.cmd_render,
 }
 
 

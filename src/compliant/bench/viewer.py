@@ -7,11 +7,16 @@ needs no display), measured in the same section run. The figure is the runner's 
 period, the stream's final send at `close` included (its cell copy is built before the run and is not
 counted: it is set-up, like the run's own cell). Rounds are interleaved (floor, stream, floor, ...)
 and x floor is the median of the per-round ratios; ``x_floor_best`` (best / best) beside it, as in
-`bench.scenarios`. Without rerun-sdk the section is skipped (None).
+`bench.scenarios`. On a loaded host whole runs vary by more than the stream costs, so the stream's
+own wall time is reported beside them: ``hook_us_per_cycle`` (`LiveView.busy_s`, its frames' work
+and sends, per control period) and ``x_hook`` = 1 + it / the floor's period, the slow-down if none
+of it were hidden behind the physics thread (it runs while the period's physics does). Without
+rerun-sdk the section is skipped (None).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import statistics
 import tempfile
 import time
@@ -27,11 +32,7 @@ TARGET_X_FLOOR = 1.10  # issue 19: --view slows the run by at most 10 %
 
 
 def _rerun_installed() -> bool:
-    try:
-        import rerun  # noqa: F401, PLC0415 (optional: the compliant[view] extra)
-    except ImportError:
-        return False
-    return True
+    return importlib.util.find_spec("rerun") is not None  # the optional compliant[view] extra
 
 
 def _streamed(overrides) -> dict:
@@ -44,6 +45,7 @@ def _streamed(overrides) -> dict:
         close_s = time.perf_counter() - t0
         size = (Path(d) / "view.rrd").stat().st_size
     r["close_s"] = close_s
+    r["hook_us_per_cycle"] = 1e6 * view.busy_s / r["cycles"]
     r["frames"] = view.recorder.frames
     r["recording_mb"] = size / 1e6
     r["wall_us_per_cycle"] = 1e6 * (r["wall_time_s"] + close_s) / r["cycles"]
@@ -72,6 +74,8 @@ def run(quick: bool = True, rounds: int | None = None, overrides=(), progress=No
         "floor_us_per_cycle": statistics.median(us_f), "floor_us_per_cycle_runs": us_f,
         "view_us_per_cycle": statistics.median(us_s), "view_us_per_cycle_runs": us_s,
         "x_floor": statistics.median(pairs), "x_floor_rounds": pairs, "x_floor_best": min(us_s) / min(us_f),
+        "hook_us_per_cycle": statistics.median(r["hook_us_per_cycle"] for r in streamed),
+        "x_hook": 1.0 + statistics.median(r["hook_us_per_cycle"] for r in streamed) / statistics.median(us_f),
         "frames": streamed[0]["frames"], "recording_mb": streamed[0]["recording_mb"],
         "close_s": statistics.median(r["close_s"] for r in streamed),
         "cycles": floor[0]["cycles"], "sim_time_s": floor[0]["sim_time_s"],

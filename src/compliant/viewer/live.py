@@ -50,21 +50,25 @@ class LiveView:
         self.flush_s = float(flush_s)
         self._k = -1
         self._sent = time.perf_counter()
+        self.busy_s = 0.0  # wall time spent in the frames' work and sends (`bench.viewer`)
 
     def __call__(self, ex, t, phase, e_pos, e_f) -> bool:
         self._k += 1
         if self._k % self.every:
             return False
+        t0 = time.perf_counter()
         row = ex.log.last_row()
         self.replay.apply_row(row)
         self.recorder.add(row, self.replay.data)
-        now = time.perf_counter()
-        if now - self._sent >= self.flush_s:
+        if t0 - self._sent >= self.flush_s:
             self.recorder.flush()
-            self._sent = now
+            self._sent = t0
+        self.busy_s += time.perf_counter() - t0
         return False
 
     def close(self) -> None:
         """Send what is left and close the stream (the file is complete after this)."""
+        t0 = time.perf_counter()
         self.recorder.close()
         self.rec.disconnect()
+        self.busy_s += time.perf_counter() - t0
