@@ -133,8 +133,8 @@ def test_streamed_recording_is_the_same_cell_as_it_ran(run_dir, replay):
     ents = _read(f)
     t = ents["/world/cell/r1/plunger"]["times"]
     assert t[0] == pytest.approx(0.0, abs=1e-9)  # from the first logged row
-    assert t[-1] == pytest.approx(replay.t[-1], abs=0.05)  # to the end (every 8th row of 250 Hz)
-    assert np.allclose(np.diff(t), 8 * 0.004, atol=1e-6)
+    assert t[-1] == pytest.approx(replay.t[-1], abs=0.1)  # to the end (every 25th row of 250 Hz)
+    assert np.allclose(np.diff(t), 25 * 0.004, atol=1e-6)
     _pose_check(replay, ents, t, "r1/plunger")  # live pose (last_row + apply_row) = replay of the log
     _pose_check(replay, ents, t, "r2/link6")
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..viewer.live import LiveView
-from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module
+from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module, spawn
 from ..viewer.scene import Replay
 from .outdirs import check_out_file
 
@@ -50,7 +50,7 @@ def cmd_view(args) -> int:
     rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
     tmp = None
     if save is None:
-        rec.spawn()
+        spawn(rec)
     else:
         tmp = save.with_name(f".{save.name}.tmp")
         rec.save(tmp)

@@ -1,12 +1,15 @@
 """`compliant run ... --view`: the run streamed to Rerun while it goes (the runner's `watch` hook).
 
 `LiveView(cfg, sink)` is called with every logged row (`tasks.runner.Experiment`'s `watch`); every
-`every`-th row (default: the control rate over `DEFAULT_FPS`, every 8th cycle at 250 Hz) it takes the
+`every`-th row (default: the control rate over `LIVE_FPS`, every 25th cycle at 250 Hz) it takes the
 row just logged (`LogWriter.last_row`), poses its own copy of the run's cell with it
 (`scene.Replay.apply_row`: a cell built from the same configuration and seed before the run, its own
 `MjData`, so it never touches the plant's while the period's physics runs beside it) and buffers a
-frame (`recording.Recorder`). Frames are sent once a second of wall time (one Rerun call per entity:
-a call costs about a millisecond however many frames it holds), and at `close`. The sink is the
+frame (`recording.Recorder`). Frames are sent every `FLUSH_S` of wall time (one Rerun call per
+entity: a call costs about a millisecond however many frames it holds), and at `close`. The rate is
+lower than a replay's (`DEFAULT_FPS`): posing a frame costs about 0.5 ms of Python on a loaded
+2-core host, so 10 frames a second of the run (and a send every 2 s) keep the stream under 10 % of
+a run that takes 1-2 ms a period there (`bench.viewer`). The sink is the
 native viewer (spawned) or an .rrd file; what is written is the same recording `compliant view`
 writes of a finished run (entities: `recording`). `bench.viewer` measures what it costs a run.
 """
@@ -17,12 +20,13 @@ import time
 import uuid
 from pathlib import Path
 
-from .recording import DEFAULT_FPS, Recorder, rerun_module
+from .recording import Recorder, rerun_module, spawn
 from .scene import Replay
 
-__all__ = ["LiveView", "FLUSH_S"]
+__all__ = ["LiveView", "FLUSH_S", "LIVE_FPS"]
 
-FLUSH_S = 1.0  # wall seconds between sends
+FLUSH_S = 2.0   # wall seconds between sends
+LIVE_FPS = 10.0  # frames per second of simulated time while a run streams
 
 
 class LiveView:
@@ -32,7 +36,7 @@ class LiveView:
     `rerun.RecordingStream` already connected. `fps`: frames per second of simulated time.
     """
 
-    def __init__(self, cfg: dict, sink, fps: float = DEFAULT_FPS, flush_s: float = FLUSH_S, name: str | None = None):
+    def __init__(self, cfg: dict, sink, fps: float = LIVE_FPS, flush_s: float = FLUSH_S, name: str | None = None):
         rr = rerun_module()
         self.replay = Replay.from_config(cfg)
         self.every = max(1, int(round(1.0 / (fps * cfg["control.period_s"]))))
@@ -41,7 +45,7 @@ class LiveView:
         else:
             self.rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
             if sink == "spawn":
-                self.rec.spawn()
+                spawn(self.rec)
             else:
                 self.rec.save(Path(sink))
         self.rec.send_recording_name(name or cfg.get("experiment.name", "run"))

@@ -49,7 +49,7 @@ from ..analysis.stream import log_chunks, log_groups
 from ..errors import ConfigError
 from ..spatial import euler_to_rot
 
-__all__ = ["FORCE_SCALE_M_PER_N", "SEGMENT_S", "DEFAULT_FPS", "AXES_M", "INSTALL", "rerun_module", "Recorder",
+__all__ = ["FORCE_SCALE_M_PER_N", "SEGMENT_S", "DEFAULT_FPS", "AXES_M", "INSTALL", "rerun_module", "spawn", "Recorder",
            "body_entities", "record_replay", "ROW_GROUPS"]
 
 FORCE_SCALE_M_PER_N = 0.01  # the force arrow: 1 cm per newton
@@ -69,6 +69,15 @@ def rerun_module():
     except ImportError:
         raise ConfigError(f"the 3D viewer needs rerun-sdk, which is not installed: {INSTALL}") from None
     return rerun
+
+
+def spawn(rec) -> None:
+    """Stream `rec` to the native viewer, started if it is not running; one line if it cannot start."""
+    try:
+        rec.spawn()
+    except Exception as e:  # noqa: BLE001  (whatever the viewer's start raises: one line, no traceback)
+        raise ConfigError(f"the native viewer could not be started ({type(e).__name__}: {e}); "
+                          "write the recording with --save FILE.rrd instead".replace("\n", " ")) from None
 
 
 def body_entities(model) -> list[str]:
