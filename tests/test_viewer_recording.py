@@ -243,3 +243,51 @@ def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
     monkeypatch.setattr(bvw, "_rerun_installed", lambda: False)
     assert bvw.run(rounds=1)["skipped"]
     assert report.targets({"sections": {"viewer": bvw.run(rounds=1)}}) == []
+
+
+def test_a_logged_compliance_frame_turns_C_and_the_force_axis(replay, tmp_path):
+    from compliant.spatial import euler_to_rot
+
+    f = tmp_path / "frame.rrd"
+    rec = rr.RecordingStream("compliant-test")
+    rec.save(f)
+    R = recording.Recorder(rec, replay.model)
+    eul = np.array([0.3, -0.2, 0.1])
+    row = {"t": 1.0, "phase": 3, "p": np.array([1.0, 2.0, 0.5]), "p_ref": np.array([1.0, 2.0, 0.5]),
+           "euler": np.zeros(3), "euler_ref": np.zeros(3), "f_e": np.array([1.0, 30.0, -2.0, 0, 0, 0]),
+           "f_ref": np.array([0.0, 30.0, 0.0, 0, 0, 0]), "e_pos": 0.0, "e_f": 0.0, "frame_euler": eul}
+    R.add(row, replay.data)
+    # no frame logged: C with W's axes, the force along the reference's direction (here z)
+    R.add(dict(row, t=1.1, frame_euler=np.full(3, np.nan), f_ref=np.array([0.0, 0.0, 30.0, 0, 0, 0])), replay.data)
+    R.close()
+    rec.disconnect()
+    ents = _read(f)
+    R_WC = euler_to_rot(eul, "XYZ")
+    def mat(k):  # given row by row, Rerun stores a 3x3 matrix column-major
+        return np.reshape(ents["/world/C"]["Transform3D:mat3x3"][k][0], (3, 3)).T
+
+    np.testing.assert_allclose(mat(0), R_WC, atol=1e-6)
+    np.testing.assert_allclose(mat(1), np.eye(3), atol=1e-6)
+    force = ents["/signals/force_n"]["Scalars:scalars"]
+    assert force[0][0] == pytest.approx(R_WC[:, 1] @ row["f_e"][:3], rel=1e-9)
+    assert force[0][1] == pytest.approx(R_WC[:, 1] @ row["f_ref"][:3], rel=1e-9)
+    assert force[1] == pytest.approx([-2.0, 30.0])
+
+
+def test_a_urdf_arms_meshes_become_mesh3d(tmp_path):
+    from compliant.bench.cell import erd_robots_dir
+    from compliant.tasks.experiments import load_config
+
+    if erd_robots_dir() is None:
+        pytest.skip("example-robot-data not installed")
+    rp = Replay.from_config(load_config("ur5-cylinder-line"))
+    n_mesh = int(np.sum(rp.model.geom_type == mujoco.mjtGeom.mjGEOM_MESH))
+    assert n_mesh > 0
+    f = tmp_path / "ur5.rrd"
+    rec = rr.RecordingStream("compliant-test")
+    rec.save(f)
+    recording.Recorder(rec, rp.model).static()
+    rec.disconnect()
+    ents = _read(f)
+    meshes = [p for p, e in ents.items() if "Mesh3D:vertex_positions" in e]
+    assert len(meshes) == n_mesh
