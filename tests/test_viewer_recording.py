@@ -240,6 +240,14 @@ def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
     (t,) = report.targets({"sections": {"viewer": sec}})
     assert t["passed"] and t["limit"] == 1.10
     assert "x floor 1.050" in "\n".join(report._viewer_section(sec))
+    from compliant import bench
+    from compliant.bench.markdown import to_markdown
+
+    floor, view = iter([100.0]), iter([105.0])
+    res = bench.run(quick=True, sections=("viewer",))  # the section in the bench's result, table and Markdown
+    assert not res["errors"]
+    assert "x floor 1.050" in report.format_report(res) and "x floor 1.050" in to_markdown(res)
+    assert [t["subject"] for t in res["targets"]] == ["task1-parallel --view"]
     monkeypatch.setattr(bvw, "_rerun_installed", lambda: False)
     assert bvw.run(rounds=1)["skipped"]
     assert report.targets({"sections": {"viewer": bvw.run(rounds=1)}}) == []

@@ -98,6 +98,16 @@ def to_markdown(res: dict, command: str | None = None) -> str:
                          "floor" if r["role"] == "floor" else _f(r["x_floor"]), _f(r.get("x_floor_best")),
                          "-" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"])
         out += _table(["run", "arms", "us / period", "MuJoCo us", "x floor (median)", "x best", "target"], rows)
+    if "viewer" in S:
+        vw = S["viewer"]
+        if vw.get("skipped"):
+            out += [f"**Streaming to the 3D viewer** (run --view): skipped, {vw['skipped']}.", ""]
+        else:
+            out += [f"**Streaming to the 3D viewer** (run --view into an .rrd, {vw['experiment']} shortened, median of "
+                    f"{vw['rounds']} interleaved round(s)): {vw['floor_us_per_cycle']:.0f} us / period without, "
+                    f"{vw['view_us_per_cycle']:.0f} with, x floor {vw['x_floor']:.3f} (x best {vw['x_floor_best']:.3f}; "
+                    f"target <= {vw['target_x_floor']:g}x); the stream's own time {vw['hook_us_per_cycle']:.1f} us / period "
+                    f"(x {vw['x_hook']:.3f} if none of it were hidden); recording {vw['recording_mb']:.2f} MB.", ""]
     if "memory" in S:
         mm = S["memory"]
         tm = f"; tracemalloc peak {mm['tracemalloc_peak_mb']:.1f} MB" if mm.get("tracemalloc_peak_mb") else ""
