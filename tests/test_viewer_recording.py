@@ -109,6 +109,13 @@ def test_saved_recording_holds_the_cell_paths_force_and_signals(saved, replay):
     assert np.max(vec[:, 1]) / recording.FORCE_SCALE_M_PER_N == pytest.approx(30.0, abs=6.0)
 
 
+def test_saved_recording_has_one_recording_and_the_layout(saved, run_dir):
+    for f in (saved[0], run_dir / view_command.VIEW_FILE):
+        reader = RrdReader(str(f))
+        assert len(reader.recordings()) == 1
+        assert len(reader.blueprints()) == 1  # 3D cell beside the signals (recording.blueprint)
+
+
 def test_saved_recording_spans_the_window(saved, replay):
     _, ents = saved
     rows = np.unique(replay.rows(T_FROM, T_TO, FPS))

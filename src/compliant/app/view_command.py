@@ -17,6 +17,7 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..viewer.live import LiveView
 from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module, spawn
+from ..viewer.recording import save as save_to
 from ..viewer.scene import Replay
 from .outdirs import check_out_file
 
@@ -50,10 +51,10 @@ def cmd_view(args) -> int:
     rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
     tmp = None
     if save is None:
-        spawn(rec)
+        spawn(rec, rr)
     else:
         tmp = save.with_name(f".{save.name}.tmp")
-        rec.save(tmp)
+        save_to(rec, tmp, rr)
     rec.send_recording_name(replay.label)
     try:
         r = record_replay(replay, rows, rec, rr)

@@ -20,7 +20,7 @@ import time
 import uuid
 from pathlib import Path
 
-from .recording import Recorder, rerun_module, spawn
+from .recording import Recorder, rerun_module, save, spawn
 from .scene import Replay
 
 __all__ = ["LiveView", "FLUSH_S", "LIVE_FPS"]
@@ -45,9 +45,9 @@ class LiveView:
         else:
             self.rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
             if sink == "spawn":
-                spawn(self.rec)
+                spawn(self.rec, rr)
             else:
-                self.rec.save(Path(sink))
+                save(self.rec, Path(sink), rr)
         self.rec.send_recording_name(name or cfg.get("experiment.name", "run"))
         self.recorder = Recorder(self.rec, self.replay.model, rr)
         self.recorder.static()

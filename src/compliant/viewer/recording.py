@@ -49,7 +49,8 @@ from ..analysis.stream import log_chunks, log_groups
 from ..errors import ConfigError
 from ..spatial import euler_to_rot
 
-__all__ = ["FORCE_SCALE_M_PER_N", "SEGMENT_S", "DEFAULT_FPS", "AXES_M", "INSTALL", "rerun_module", "spawn", "Recorder",
+__all__ = ["FORCE_SCALE_M_PER_N", "SEGMENT_S", "DEFAULT_FPS", "AXES_M", "INSTALL", "rerun_module", "spawn", "save", "blueprint",
+           "Recorder",
            "body_entities", "record_replay", "ROW_GROUPS"]
 
 FORCE_SCALE_M_PER_N = 0.01  # the force arrow: 1 cm per newton
@@ -71,10 +72,29 @@ def rerun_module():
     return rerun
 
 
-def spawn(rec) -> None:
+def blueprint(rr):
+    """The viewer's layout: the cell in 3D on the left, the signals stacked on the right, the phases below."""
+    import rerun.blueprint as rrb  # noqa: PLC0415 (optional: the compliant[view] extra)
+
+    series = [rrb.TimeSeriesView(origin=f"/signals/{k}", name=name) for k, name in (
+        ("force_n", "force along y_C [N]"), ("e_f_n", "force error [N]"), ("e_pos_mm", "position error [mm]"),
+        ("e_rot_deg", "orientation error [deg]"), ("phase", "phase"))]
+    return rrb.Blueprint(rrb.Horizontal(
+        rrb.Vertical(rrb.Spatial3DView(origin="/world", name="cell"), rrb.TextLogView(origin="/events", name="phases"),
+                     row_shares=[4, 1]),
+        rrb.Vertical(*series), column_shares=[3, 2]), collapse_panels=True)
+
+
+def save(rec, path, rr) -> None:
+    """Write `rec` to the .rrd file `path`, with the layout (`blueprint`)."""
+    rec.save(path, default_blueprint=blueprint(rr))
+
+
+def spawn(rec, rr=None) -> None:
     """Stream `rec` to the native viewer, started if it is not running; one line if it cannot start."""
+    rr = rerun_module() if rr is None else rr
     try:
-        rec.spawn()
+        rec.spawn(default_blueprint=blueprint(rr))
     except Exception as e:  # noqa: BLE001  (whatever the viewer's start raises: one line, no traceback)
         raise ConfigError(f"the native viewer could not be started ({type(e).__name__}: {e}); "
                           "write the recording with --save FILE.rrd instead".replace("\n", " ")) from None
