@@ -306,3 +306,22 @@ def test_a_urdf_arms_meshes_become_mesh3d(tmp_path):
     ents = _read(f)
     meshes = [p for p, e in ents.items() if "Mesh3D:vertex_positions" in e]
     assert len(meshes) == n_mesh
+
+
+def test_view_with_a_display_streams_to_the_spawned_viewer(run_dir, tmp_path, monkeypatch, capsys):
+    got = tmp_path / "viewer.rrd"  # the viewer stands in as a file: what it would have been sent
+    monkeypatch.setattr(view_command, "has_display", lambda: True)
+    monkeypatch.setattr(view_command, "spawn", lambda rec, rr: rec.save(got))
+    assert cli.main(["view", str(run_dir), "--from", "1", "--to", "2", "--fps", "10"]) == 0
+    assert "to the viewer" in capsys.readouterr().out
+    assert len(_read(got)["/world/cell/r1/link1"]["times"]) == 11
+
+
+def test_a_viewer_that_cannot_start_is_one_line(capsys):
+    class Stream:
+        def spawn(self, default_blueprint=None):
+            raise RuntimeError("rerun executable not found\non PATH")
+
+    with pytest.raises(recording.ConfigError, match="could not be started.*--save") as e:
+        recording.spawn(Stream(), rr)
+    assert "\n" not in str(e.value)
