@@ -9,6 +9,7 @@ decodes back to the expected number of frames; and the CLI's bad inputs exit 2 w
 from __future__ import annotations
 
 import builtins
+import os
 import sys
 
 import numpy as np
@@ -21,7 +22,8 @@ from compliant.tasks.runner import run_experiment
 from compliant.viewer.render import FrameRenderer, camera_names, render_video
 from compliant.viewer.scene import Replay
 
-imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+# CI installs the test extra (imageio-ffmpeg with it): there a missing encoder fails, elsewhere it skips
+imageio_ffmpeg = __import__("imageio_ffmpeg") if os.environ.get("CI") == "true" else pytest.importorskip("imageio_ffmpeg")
 
 SHORT = ["identification.enabled=false", "circle.peak_speed_mps=0.1"]
 W, H = 320, 240
@@ -149,3 +151,20 @@ def test_missing_encoder_is_one_line_naming_the_extra(run_dir, tmp_path, monkeyp
     monkeypatch.setattr(builtins, "__import__", no_imageio)
     line = _cli_bad(capsys, ["render", str(run_dir), "--out", str(tmp_path / "v.mp4")], tmp_path)
     assert "pip install 'compliant[view]'" in line
+
+
+def test_no_gl_back_end_is_one_line_naming_the_packages(run_dir, tmp_path, monkeypatch, capsys):
+    from compliant.viewer import render
+
+    def fails(gl, w, h):
+        raise OSError(f"lib for {gl}: cannot open shared object file")
+
+    monkeypatch.setattr(render, "_context", fails)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    assert main(["render", str(run_dir), "--out", str(tmp_path / "v.mp4"), "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "egl: lib for egl" in lines[0] and "osmesa: lib for osmesa" in lines[0]
+    assert "libegl1 libgl1-mesa-dri" in lines[0] and "libosmesa6" in lines[0]
+    assert not (tmp_path / "v.mp4").exists()

@@ -16,6 +16,7 @@ cell            wall time per simulated second of the two-arm cell;         bare
 link            robot-link HMAC tag and check per datagram                  untagged encode
 end_to_end      real-time factor of task1/task2-parallel, time shares        (targets)
 scenarios       wall time per control period, UR5 and Panda scenarios          task1-parallel (RX160 pair)
+render          `compliant render` frames/s and x real time, 640x480 30 fps  an empty scene's draw
 memory          peak RSS (and tracemalloc peak) of one run, subprocess       --
 memory_length   peak RSS of task2-parallel at ~46, 300, 1800 s simulated:    the shortest run
                 max / min (target <= 1.10); end-of-run time of the longest
@@ -37,11 +38,11 @@ import time
 import traceback
 
 from ..errors import ConfigError
-from . import cell, control, dynamics, end_to_end, kinematics, link, memory, scenarios, timing
+from . import cell, control, dynamics, end_to_end, kinematics, link, memory, render, scenarios, timing
 from .markdown import to_markdown
 from .report import format_report, targets
 
-SECTIONS = ("kinematics", "dynamics", "control", "cell", "link", "end_to_end", "scenarios", "memory")
+SECTIONS = ("kinematics", "dynamics", "control", "cell", "link", "end_to_end", "scenarios", "render", "memory")
 LONG_SECTIONS = ("memory_length",)  # only when asked for by name
 
 
@@ -84,6 +85,7 @@ def run(quick: bool = False, sections=SECTIONS, settings: timing.Settings | None
         "link": lambda: link.run(st, progress=say),
         "end_to_end": lambda: end_to_end.run(quick, exps, overrides, progress=say),
         "scenarios": lambda: scenarios.run(quick, overrides=overrides, progress=say),
+        "render": lambda: render.run(quick, progress=say),
         "memory": lambda: memory.measure(exps[-1], overrides, trace),
         "memory_length": lambda: memory.lengths(progress=say),
     }

@@ -98,6 +98,14 @@ def to_markdown(res: dict, command: str | None = None) -> str:
                          "floor" if r["role"] == "floor" else _f(r["x_floor"]), _f(r.get("x_floor_best")),
                          "-" if r["role"] == "floor" else f"<= {r['target_x_floor']:g}x"])
         out += _table(["run", "arms", "us / period", "MuJoCo us", "x floor (median)", "x best", "target"], rows)
+    if "render" in S:
+        rd = S["render"]
+        w, h = rd["size"]
+        out += [f"**compliant render** ({w}x{h}, {rd['fps']:g} fps, {rd['frames']} frames, best of 2 passes; "
+                f"target >= {rd['target_x_real_time']:g}x real time):", ""]
+        out += _table(["", "frames/s", "x floor", "x real time", "cpu ms/frame", "ffmpeg ms/frame"],
+                      [[r["name"], _f(r["frames_per_s"], "{:.1f}"), _f(r["x_floor"]), _f(r["x_real_time"]),
+                        _f(r["cpu_ms_per_frame"]), _f(r["child_cpu_ms_per_frame"])] for r in rd["rows"]])
     if "memory" in S:
         mm = S["memory"]
         tm = f"; tracemalloc peak {mm['tracemalloc_peak_mb']:.1f} MB" if mm.get("tracemalloc_peak_mb") else ""

@@ -49,6 +49,11 @@ def targets(res: dict) -> list[dict]:
             lim = sc["targets_x_floor"].get(run["experiment"])
             if lim is not None:
                 out.append(_target(run["experiment"], f"us per period / {sc['floor']}", run["x_floor"], lim, "x", "<="))
+    rd = res.get("sections", {}).get("render")
+    if rd:  # issue 19: compliant render at least 3x faster than real time at 640x480, 30 fps
+        w, h = rd["size"]
+        out.append(_target(f"compliant render {w}x{h} {rd['fps']:g} fps", "x real time", rd["x_real_time"],
+                           rd["target_x_real_time"], "x", ">="))
     ml = res.get("sections", {}).get("memory_length")
     if ml:  # a run's peak memory independent of its length; the longest run's end-of-run work in seconds
         out.append(_target(ml["experiment"], "peak RSS longest / shortest run", ml["rss_ratio"], ml["target_ratio"], "x", "<="))
@@ -126,6 +131,17 @@ def _scenarios_section(sec: dict) -> list[str]:
                      + ("" if r["completed"] else "  (run did not complete)"))
     lines.append("  us / period: the runner loop's wall time per control period; MuJoCo us: the physics part "
                  "(physics thread); x floor: median of the per-round ratios; x best: best run / the floor's best run")
+    return lines
+
+
+def _render_section(sec: dict) -> list[str]:
+    w, h = sec["size"]
+    lines = [f"compliant render, {w}x{h} at {sec['fps']:g} fps, {sec['frames']} frames ({sec['video_s']:.1f} s of run time), "
+             "best of 2 passes",
+             f"  {'':<32}{'frames/s':>10}{'x floor':>9}{'x real time':>13}{'cpu ms/frame':>14}{'ffmpeg ms/frame':>17}"]
+    for r in sec["rows"]:
+        lines.append(f"  {r['name']:<32}{r['frames_per_s']:>10.1f}{r['x_floor']:>9.2f}{r['x_real_time']:>13.2f}"
+                     f"{r['cpu_ms_per_frame']:>14.2f}{r['child_cpu_ms_per_frame']:>17.2f}")
     return lines
 
 
@@ -241,6 +257,8 @@ def format_report(res: dict) -> str:
         lines += _e2e_section(S["end_to_end"]) + [""]
     if "scenarios" in S:
         lines += _scenarios_section(S["scenarios"]) + [""]
+    if "render" in S:
+        lines += _render_section(S["render"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
     if "memory_length" in S:

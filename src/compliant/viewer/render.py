@@ -90,7 +90,8 @@ def gl_context(width: int, height: int):
         try:
             ctx = _context(gl, width, height)
         except Exception as e:  # noqa: BLE001  (ImportError, OSError, GL errors: each back end fails its own way)
-            errors.append(f"{gl}: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}".strip())
+            text = str(e).splitlines()[0] if str(e) else type(e).__name__
+            errors.append(f"{gl}: {text[:90]}")
             continue
         return ctx
     raise CompliantError(INSTALL_GL.format(gl=asked or "unset", why="; ".join(errors)))
@@ -103,6 +104,9 @@ def _context(gl: str, width: int, height: int):
     elif gl == "osmesa":
         _platform("osmesa")
         from mujoco.osmesa import GLContext  # noqa: PLC0415 (optional: OSMesa, only when a frame is drawn)
+        from OpenGL import osmesa  # noqa: PLC0415 (optional: PyOpenGL's OSMesa binding, with the line above)
+        if not bool(osmesa.OSMesaCreateContextExt):  # checked first: a GLContext without it fails again in __del__
+            raise OSError("libOSMesa is not installed")
     elif gl == "glfw":
         from mujoco.glfw import GLContext  # noqa: PLC0415 (optional: GLFW, only with a display)
     else:
@@ -207,6 +211,7 @@ class FrameRenderer:
         self._ctx = mujoco.MjrContext(m, font.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._opt = mujoco.MjvOption()
+        self._opt.sitegroup[:] = 0  # the model's sites (frames: tip, flange, sensor, plate) are markers, not bodies
         self._pert = mujoco.MjvPerturb()
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self.raw = np.empty((self.height, self.width, 3), dtype=np.uint8)  # the last frame, bottom row first
