@@ -17,7 +17,7 @@ the rest ~3 ms. The video therefore draws the cell without shadows, with a
 (`draft_visuals`): a named simplification of the look, not of the geometry
 (every geom and mesh of the model is drawn, at its size and pose; only the
 floor's grid lines, which no physics reads, are coarser). Text is drawn in the
-same GL pass (`mjr_overlay`); the frame is read back bottom-up and ffmpeg
+same GL pass (`mjr_text` on an opaque box); the frame is read back bottom-up and ffmpeg
 (a second process, fed through a pipe while the next frame renders) flips it.
 """
 
@@ -207,7 +207,8 @@ class FrameRenderer:
         for f in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
                   mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE):
             self._scene.flags[f] = 0
-        font = mujoco.mjtFontScale.mjFONTSCALE_150 if self.height >= 720 else mujoco.mjtFontScale.mjFONTSCALE_100
+        fs = mujoco.mjtFontScale
+        font = fs.mjFONTSCALE_150 if self.height >= 720 else fs.mjFONTSCALE_100 if self.height >= 360 else fs.mjFONTSCALE_50
         self._ctx = mujoco.MjrContext(m, font.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._opt = mujoco.MjvOption()
@@ -226,12 +227,35 @@ class FrameRenderer:
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
         if self.overlay:
             left, right = overlay_text(rp.signals(i))
-            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, self._rect,
-                               left, right, self._ctx)
-            mujoco.mjr_overlay(mujoco.mjtFont.mjFONT_NORMAL, mujoco.mjtGridPos.mjGRID_TOPLEFT, self._rect,
-                               rp.label, "", self._ctx)
+            self._text_box(left.split("\n"), right.split("\n"), top=False)
+            self._text_box([rp.label], None, top=True)
         mujoco.mjr_readPixels(self.raw, None, self._rect, self._ctx)
         return self.raw
+
+    def _width_px(self, text: str) -> int:
+        cw = self._ctx.charWidth
+        return sum(int(cw[ord(c)]) if ord(c) < 127 else int(cw[63]) for c in text)
+
+    def _text_box(self, left: list[str], right: list[str] | None, top: bool) -> None:
+        """Lines of text on an opaque dark box, at the bottom-left (or top-left) corner.
+
+        An opaque box and `mjr_text` rather than `mjr_overlay`: its translucent box costs a blended
+        pass (measured 2.6 ms against 0.9 ms a frame at 640x480 on llvmpipe)."""
+        ctx = self._ctx
+        lh = int(ctx.charHeight)
+        pad = max(2, lh // 3)
+        wl = max(self._width_px(t) for t in left)
+        wr = max(self._width_px(t) for t in right) if right else 0
+        w = min(self.width, wl + (wr + 3 * pad if right else 0) + 2 * pad)
+        h = min(self.height, len(left) * lh + 2 * pad)
+        rect = mujoco.MjrRect(0, self.height - h if top else 0, w, h)
+        mujoco.mjr_rectangle(rect, 0.12, 0.12, 0.12, 1.0)  # sets the viewport to the box: text coordinates in it
+        font = mujoco.mjtFont.mjFONT_NORMAL
+        for k, a in enumerate(left):
+            y = (h - pad - (k + 1) * lh + 0.25 * lh) / h
+            mujoco.mjr_text(font, a, ctx, pad / w, y, 0.75, 0.75, 0.75)
+            if right:
+                mujoco.mjr_text(font, right[k], ctx, (wl + 3 * pad) / w, y, 1.0, 1.0, 1.0)
 
     def frame(self, i: int) -> np.ndarray:
         """Row i's frame, (height, width, 3) uint8, top row first (a new array)."""
