@@ -33,4 +33,4 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
 # Third-party modules a function may import lazily (optional, platform-only or heavy), each
 # such import marked `# noqa: PLC0415 (<why>)` on its line.
 LAZY_OK: frozenset[str] = frozenset({"resource", "tracemalloc", "pinocchio", "matplotlib", "mujoco", "scipy",
-                                "optuna", "ray", "imageio_ffmpeg", "OpenGL"})
+                                "optuna", "ray", "imageio_ffmpeg", "OpenGL", "PIL"})

@@ -16,8 +16,8 @@ the rest ~3 ms. The video therefore draws the cell without shadows, with a
 1 m floor grid, no reflections, no skybox and no haze, and with 4x MSAA off
 (`draft_visuals`): a named simplification of the look, not of the geometry
 (every geom and mesh of the model is drawn, at its size and pose; only the
-floor's grid lines, which no physics reads, are coarser). Text is drawn in the
-same GL pass (`mjr_text` on an opaque box); the frame is read back bottom-up and ffmpeg
+floor's grid lines, which no physics reads, are coarser). The overlay's text
+is pasted into the read-back frame from glyph tiles (`TextBlitter`); the frame is read back bottom-up and ffmpeg
 (a second process, fed through a pipe while the next frame renders) flips it.
 """
 
@@ -207,9 +207,8 @@ class FrameRenderer:
         for f in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
                   mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_HAZE):
             self._scene.flags[f] = 0
-        fs = mujoco.mjtFontScale
-        font = fs.mjFONTSCALE_150 if self.height >= 720 else fs.mjFONTSCALE_100 if self.height >= 360 else fs.mjFONTSCALE_50
-        self._ctx = mujoco.MjrContext(m, font.value)
+        self._ctx = mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        self._text = TextBlitter(max(9, round(self.height / 32)))
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._opt = mujoco.MjvOption()
         self._opt.sitegroup[:] = 0  # the model's sites (frames: tip, flange, sensor, plate) are markers, not bodies
@@ -225,37 +224,12 @@ class FrameRenderer:
         mujoco.mjv_updateScene(rp.model, rp.data, self._opt, self._pert, self.camera.cam,
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
+        mujoco.mjr_readPixels(self.raw, None, self._rect, self._ctx)
         if self.overlay:
             left, right = overlay_text(rp.signals(i))
-            self._text_box(left.split("\n"), right.split("\n"), top=False)
-            self._text_box([rp.label], None, top=True)
-        mujoco.mjr_readPixels(self.raw, None, self._rect, self._ctx)
+            self._text.box(self.raw, left.split("\n"), right.split("\n"), top=False)
+            self._text.box(self.raw, [rp.label], None, top=True)
         return self.raw
-
-    def _width_px(self, text: str) -> int:
-        cw = self._ctx.charWidth
-        return sum(int(cw[ord(c)]) if ord(c) < 127 else int(cw[63]) for c in text)
-
-    def _text_box(self, left: list[str], right: list[str] | None, top: bool) -> None:
-        """Lines of text on an opaque dark box, at the bottom-left (or top-left) corner.
-
-        An opaque box and `mjr_text` rather than `mjr_overlay`: its translucent box costs a blended
-        pass (measured 2.6 ms against 0.9 ms a frame at 640x480 on llvmpipe)."""
-        ctx = self._ctx
-        lh = int(ctx.charHeight)
-        pad = max(2, lh // 3)
-        wl = max(self._width_px(t) for t in left)
-        wr = max(self._width_px(t) for t in right) if right else 0
-        w = min(self.width, wl + (wr + 3 * pad if right else 0) + 2 * pad)
-        h = min(self.height, len(left) * lh + 2 * pad)
-        rect = mujoco.MjrRect(0, self.height - h if top else 0, w, h)
-        mujoco.mjr_rectangle(rect, 0.12, 0.12, 0.12, 1.0)  # sets the viewport to the box: text coordinates in it
-        font = mujoco.mjtFont.mjFONT_NORMAL
-        for k, a in enumerate(left):
-            y = (h - pad - (k + 1) * lh + 0.25 * lh) / h
-            mujoco.mjr_text(font, a, ctx, pad / w, y, 0.75, 0.75, 0.75)
-            if right:
-                mujoco.mjr_text(font, right[k], ctx, (wl + 3 * pad) / w, y, 1.0, 1.0, 1.0)
 
     def frame(self, i: int) -> np.ndarray:
         """Row i's frame, (height, width, 3) uint8, top row first (a new array)."""
@@ -273,6 +247,65 @@ class FrameRenderer:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+class TextBlitter:
+    """Lines of text on an opaque dark box in a bottom-up RGB frame, from glyph tiles rendered once (Pillow).
+
+    The text is pasted into the read-back frame with NumPy, not drawn in GL: MuJoCo's bitmap text
+    (`mjr_overlay`, `mjr_text`) cost 2-3 ms a 640x480 frame on llvmpipe, a third of the frame;
+    the tiles cost ~0.2 ms. Each glyph is pre-blended on the box colour, so a paste is a copy."""
+
+    BOX = (30, 30, 30)
+    COLOURS = ((190, 190, 190), (255, 255, 255))  # labels, values
+
+    def __init__(self, size_px: int):
+        from PIL import Image, ImageDraw, ImageFont  # noqa: PLC0415 (heavy: Pillow, only when frames are drawn)
+
+        font = ImageFont.load_default(size=size_px)
+        asc, desc = font.getmetrics()
+        self.line = asc + desc + 2
+        self.pad = max(3, size_px // 3)
+        self.tiles: list[dict[str, np.ndarray]] = [{}, {}]
+        for k, colour in enumerate(self.COLOURS):
+            for code in range(32, 127):
+                c = chr(code)
+                w = max(1, int(math.ceil(font.getlength(c))))
+                img = Image.new("RGB", (w, self.line), self.BOX)
+                ImageDraw.Draw(img).text((0, 1), c, font=font, fill=colour)
+                self.tiles[k][c] = np.asarray(img)[::-1].copy()  # bottom row first, as the frame
+        self._unknown = "?"
+
+    def width(self, text: str, k: int = 1) -> int:
+        t = self.tiles[k]
+        return sum(t.get(c, t[self._unknown]).shape[1] for c in text)
+
+    def _put(self, raw: np.ndarray, x: int, y: int, text: str, k: int) -> None:
+        """Text with its bottom-left corner at column x, row y of the bottom-up frame (clipped)."""
+        t = self.tiles[k]
+        H, W = raw.shape[:2]
+        for c in text:
+            g = t.get(c, t[self._unknown])
+            h, w = g.shape[:2]
+            if x + w > W or y + h > H:
+                return
+            raw[y:y + h, x:x + w] = g
+            x += w
+
+    def box(self, raw: np.ndarray, left: list[str], right: list[str] | None, top: bool) -> None:
+        H, W = raw.shape[:2]
+        pad, lh = self.pad, self.line
+        wl = max(self.width(t, 0) for t in left)
+        wr = max(self.width(t) for t in right) if right else 0
+        w = min(W, wl + (wr + 2 * pad if right else 0) + 2 * pad)
+        h = min(H, len(left) * lh + 2 * pad)
+        y0 = H - h if top else 0
+        raw[y0:y0 + h, :w] = self.BOX
+        for n, a in enumerate(left):
+            y = y0 + h - pad - (n + 1) * lh
+            self._put(raw, pad, y, a, 0 if right else 1)
+            if right:
+                self._put(raw, wl + 3 * pad, y, right[n], 1)
 
 
 def overlay_text(s: dict) -> tuple[str, str]:
