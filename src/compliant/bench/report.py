@@ -52,6 +52,11 @@ def targets(res: dict) -> list[dict]:
     vw = res.get("sections", {}).get("viewer")
     if vw and not vw.get("skipped"):  # issue 19: run --view at most 1.10x the run without it
         out.append(_target(f"{vw['experiment']} --view", "us per period / without", vw["x_floor"], vw["target_x_floor"], "x", "<="))
+    rd = res.get("sections", {}).get("render")
+    if rd:  # issue 19: compliant render at least 3x faster than real time at 640x480, 30 fps
+        w, h = rd["size"]
+        out.append(_target(f"compliant render {w}x{h} {rd['fps']:g} fps", "x real time", rd["x_real_time"],
+                           rd["target_x_real_time"], "x", ">="))
     ml = res.get("sections", {}).get("memory_length")
     if ml:  # a run's peak memory independent of its length; the longest run's end-of-run work in seconds
         out.append(_target(ml["experiment"], "peak RSS longest / shortest run", ml["rss_ratio"], ml["target_ratio"], "x", "<="))
@@ -142,6 +147,17 @@ def _viewer_section(sec: dict) -> list[str]:
             f"  the stream's own time {sec['hook_us_per_cycle']:.1f} us / period: x {sec['x_hook']:.3f} if none of it were hidden",
             f"  {sec['frames']} frames over {sec['sim_time_s']:.1f} s simulated, final send {1e3 * sec['close_s']:.0f} ms, "
             f"recording {sec['recording_mb']:.2f} MB" + ("" if sec["completed"] else "  (a run did not complete)")]
+
+
+def _render_section(sec: dict) -> list[str]:
+    w, h = sec["size"]
+    lines = [f"compliant render, {w}x{h} at {sec['fps']:g} fps, {sec['frames']} frames ({sec['video_s']:.1f} s of run time), "
+             "best of 2 passes",
+             f"  {'':<32}{'frames/s':>10}{'x floor':>9}{'x real time':>13}{'cpu ms/frame':>14}{'ffmpeg ms/frame':>17}"]
+    for r in sec["rows"]:
+        lines.append(f"  {r['name']:<32}{r['frames_per_s']:>10.1f}{r['x_floor']:>9.2f}{r['x_real_time']:>13.2f}"
+                     f"{r['cpu_ms_per_frame']:>14.2f}{r['child_cpu_ms_per_frame']:>17.2f}")
+    return lines
 
 
 def _link_section(sec: dict) -> list[str]:
@@ -258,6 +274,8 @@ def format_report(res: dict) -> str:
         lines += _scenarios_section(S["scenarios"]) + [""]
     if "viewer" in S:
         lines += _viewer_section(S["viewer"]) + [""]
+    if "render" in S:
+        lines += _render_section(S["render"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
     if "memory_length" in S:
