@@ -43,8 +43,9 @@ def cmd_view(args) -> int:
     rr = rerun_module()
     save = None if args.save is None else _check_save(args.save)
     if save is None and not has_display():
-        raise ConfigError("no display here for the viewer: write the recording with --save FILE.rrd "
-                          "and open it where there is one (rerun FILE.rrd)")
+        raise ConfigError("no display here for the viewer: write the recording with --save FILE.rrd, then open it "
+                          "where there is one (rerun FILE.rrd) or serve it to a browser here "
+                          "(rerun --serve-web --bind 127.0.0.1 FILE.rrd, then http://127.0.0.1:9090)")
     replay = Replay.from_run(args.run_dir)
     fps = DEFAULT_FPS if args.fps is None else args.fps
     rows = replay.rows(args.t_from, args.t_to, fps)
