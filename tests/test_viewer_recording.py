@@ -236,7 +236,7 @@ def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
 
     def fake(us):
         return {"wall_us_per_cycle": us, "cycles": 10, "sim_time_s": 0.04, "completed": True, "frames": 2,
-                "recording_mb": 0.1, "close_s": 0.01, "hook_us_per_cycle": 2.0}
+                "recording_mb": 0.1, "close_s": 0.01, "hook_us_per_cycle": 2.0, "cpu_time_s": us / 100}
 
     monkeypatch.setattr(bvw, "run_once", lambda name, over: fake(next(floor)))
     monkeypatch.setattr(bvw, "_streamed", lambda over: fake(next(view)))
@@ -244,6 +244,7 @@ def test_bench_viewer_section_ratios_per_round_and_target(monkeypatch):
     assert sec["x_floor_rounds"] == pytest.approx([1.05, 1.15, 1.01])
     assert sec["x_floor"] == pytest.approx(1.05)  # the median of the per-round ratios
     assert sec["x_floor_best"] == pytest.approx(1.01)
+    assert sec["x_cpu"] == pytest.approx(1.05)
     (t,) = report.targets({"sections": {"viewer": sec}})
     assert t["passed"] and t["limit"] == 1.10
     assert "x floor 1.050" in "\n".join(report._viewer_section(sec))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import cProfile
 import statistics
 import tempfile
+import time
 from pathlib import Path
 
 from ..tasks.experiments import load_config
@@ -49,6 +50,7 @@ def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = N
     with tempfile.TemporaryDirectory(prefix="compliant-bench-") as d:
         ex = Experiment(cfg, Path(d), watch=watch)
         prog = Progress(1.0, False, name)
+        cpu0 = time.process_time()
         if sampler is not None:
             with sampler:
                 m = ex.run(prog)
@@ -60,6 +62,7 @@ def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = N
                 profile.disable()
         else:
             m = ex.run(prog)
+        cpu_s = time.process_time() - cpu0  # every thread's CPU time over the run (the loop, its end-of-run metrics)
         sub = getattr(ex.cell, "_substeps", None)  # the compiled period times itself (native/plant.cpp)
         periods, period_s = sub.timing if sub is not None else (0, 0.0)
     T = cfg["control.period_s"]
@@ -73,6 +76,7 @@ def run_once(name: str, overrides=(), seed: int = 0, sampler: Sampler | None = N
         "control_period_s": T,
         "physics_dt_s": cfg["control.physics_dt_s"],
         "wall_us_per_cycle": 1e6 * m["wall_time_s"] / cycles if cycles else None,
+        "cpu_time_s": cpu_s,
         # MuJoCo's own time per period (substeps + control-instant forward, on the physics thread)
         "plant_period_us": 1e6 * period_s / periods if periods else None,
     }

@@ -107,7 +107,7 @@ def to_markdown(res: dict, command: str | None = None) -> str:
                     f"{vw['rounds']} interleaved round(s)): {vw['floor_us_per_cycle']:.0f} us / period without, "
                     f"{vw['view_us_per_cycle']:.0f} with, x floor {vw['x_floor']:.3f} (x best {vw['x_floor_best']:.3f}; "
                     f"target <= {vw['target_x_floor']:g}x); the stream's own time {vw['hook_us_per_cycle']:.1f} us / period "
-                    f"(x {vw['x_hook']:.3f} if none of it were hidden); recording {vw['recording_mb']:.2f} MB.", ""]
+                    f"(x {vw['x_hook']:.3f} if none of it were hidden), CPU time of all threads x {vw['x_cpu']:.3f}; recording {vw['recording_mb']:.2f} MB.", ""]
     if "render" in S:
         rd = S["render"]
         w, h = rd["size"]

@@ -144,7 +144,8 @@ def _viewer_section(sec: dict) -> list[str]:
     return [head + f"; median of {sec['rounds']} interleaved round(s)",
             f"  without {sec['floor_us_per_cycle']:.0f} us / period, with {sec['view_us_per_cycle']:.0f} us / period: "
             f"x floor {sec['x_floor']:.3f} (x best {sec['x_floor_best']:.3f}; target <= {sec['target_x_floor']:g}x)",
-            f"  the stream's own time {sec['hook_us_per_cycle']:.1f} us / period: x {sec['x_hook']:.3f} if none of it were hidden",
+            f"  the stream's own time {sec['hook_us_per_cycle']:.1f} us / period: x {sec['x_hook']:.3f} if none of it were hidden; "
+            f"CPU time, all threads: x {sec['x_cpu']:.3f}",
             f"  {sec['frames']} frames over {sec['sim_time_s']:.1f} s simulated, final send {1e3 * sec['close_s']:.0f} ms, "
             f"recording {sec['recording_mb']:.2f} MB" + ("" if sec["completed"] else "  (a run did not complete)")]
 

@@ -10,8 +10,10 @@ and x floor is the median of the per-round ratios; ``x_floor_best`` (best / best
 `bench.scenarios`. On a loaded host whole runs vary by more than the stream costs, so the stream's
 own wall time is reported beside them: ``hook_us_per_cycle`` (`LiveView.busy_s`, its frames' work
 and sends, per control period) and ``x_hook`` = 1 + it / the floor's period, the slow-down if none
-of it were hidden behind the physics thread (it runs while the period's physics does). Without
-rerun-sdk the section is skipped (None).
+of it were hidden behind the physics thread (it runs while the period's physics does), and
+``x_cpu``, every thread's CPU time over the run with the stream / without (median of the rounds):
+Rerun's own threads (batching, encoding, writing the file) are in it, and on a host with a spare
+core they cost the run no wall time. Without rerun-sdk the section is skipped (None).
 """
 
 from __future__ import annotations
@@ -40,9 +42,10 @@ def _streamed(overrides) -> dict:
     with tempfile.TemporaryDirectory(prefix="compliant-bench-view-") as d:
         view = LiveView(cfg, Path(d) / "view.rrd")
         r = run_once(EXPERIMENT, overrides, watch=view)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         view.close()
         close_s = time.perf_counter() - t0
+        r["cpu_time_s"] += time.process_time() - c0
         size = (Path(d) / "view.rrd").stat().st_size
     r["close_s"] = close_s
     r["hook_us_per_cycle"] = 1e6 * view.busy_s / r["cycles"]
@@ -68,12 +71,14 @@ def run(quick: bool = True, rounds: int | None = None, overrides=(), progress=No
         floor.append(run_once(EXPERIMENT, over))
         streamed.append(_streamed(over))
     pairs = [s["wall_us_per_cycle"] / f["wall_us_per_cycle"] for s, f in zip(streamed, floor, strict=True)]
+    cpu = [s["cpu_time_s"] / f["cpu_time_s"] for s, f in zip(streamed, floor, strict=True)]
     us_f = [r["wall_us_per_cycle"] for r in floor]
     us_s = [r["wall_us_per_cycle"] for r in streamed]
     return out | {
         "floor_us_per_cycle": statistics.median(us_f), "floor_us_per_cycle_runs": us_f,
         "view_us_per_cycle": statistics.median(us_s), "view_us_per_cycle_runs": us_s,
         "x_floor": statistics.median(pairs), "x_floor_rounds": pairs, "x_floor_best": min(us_s) / min(us_f),
+        "x_cpu": statistics.median(cpu), "x_cpu_rounds": cpu,
         "hook_us_per_cycle": statistics.median(r["hook_us_per_cycle"] for r in streamed),
         "x_hook": 1.0 + statistics.median(r["hook_us_per_cycle"] for r in streamed) / statistics.median(us_f),
         "frames": streamed[0]["frames"], "recording_mb": streamed[0]["recording_mb"],
