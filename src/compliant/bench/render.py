@@ -7,7 +7,7 @@ Rows, each the best of `REPEATS` passes over the same frames:
 * ``draw, empty scene`` -- the floor: the same GL context and read-back with no
   geom drawn (clear and `mjr_readPixels`, no overlay);
 * ``draw, the cell`` -- each frame's row applied and the cell drawn (no encoding);
-* ``encode only`` -- ffmpeg fed one fixed frame as often (the encoder's share);
+* ``encode only`` -- ffmpeg fed the first 60 drawn frames, cycled, as many (the encoder's share);
 * ``render_video`` -- the whole video: draw, overlay and H.264 through the pipe.
 
 `x_real_time` = video seconds / wall seconds (the target: >= 3); CPU ms per
@@ -26,13 +26,14 @@ import mujoco
 
 from ..tasks.experiments import load_config
 from ..tasks.runner import run_experiment
-from ..viewer.render import FrameRenderer, check_encoder, render_video
+from ..viewer.render import FrameRenderer, check_encoder, open_writer, render_video
 from ..viewer.scene import Replay
 
 SIZE = (640, 480)
 FPS = 30.0
 TARGET_X_REAL_TIME = 3.0
 REPEATS = 2
+ENCODE_CLIP = 60  # frames kept for the encoder-only row (55 MB at 640x480)
 SHORT = ("identification.enabled=false", "circle.peak_speed_mps=0.1")
 
 
@@ -84,19 +85,18 @@ def run(quick: bool = True, progress=None) -> dict:
                 progress("render: draw")
             floor = _timed(empty, n) | {"name": "draw, empty scene (floor)"}
             drawn = _timed(cell, n) | {"name": "draw, the cell"}
-            frame = fr.raw.copy()
+            clip = [fr.draw(int(i)).copy() for i in rows[:ENCODE_CLIP]]  # real frames for the encoder
 
         def encode():
-            wr = ffmpeg.write_frames(str(tmp / "e.mp4"), SIZE, fps=FPS, codec="libx264", quality=None, macro_block_size=2,
-                                     ffmpeg_log_level="error", output_params=["-vf", "vflip", "-preset", "veryfast", "-crf", "23"])
+            wr = open_writer(ffmpeg, tmp / "e.mp4", SIZE, FPS)
             wr.send(None)
-            for _ in range(n):
-                wr.send(frame)
+            for k in range(n):
+                wr.send(clip[k % len(clip)])
             wr.close()
 
         if progress is not None:
             progress("render: encode, video")
-        enc = _timed(encode, n) | {"name": "encode only (one fixed frame)"}
+        enc = _timed(encode, n) | {"name": f"encode only ({len(clip)} frames cycled)"}
         video = _timed(lambda: render_video(rp, tmp / "v.mp4", fps=FPS, t_to=t_to, size=SIZE), n) | {"name": "render_video"}
     for r in (floor, drawn, enc, video):
         r["x_floor"] = floor["frames_per_s"] / r["frames_per_s"]  # time per frame over the floor's
