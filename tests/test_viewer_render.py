@@ -168,3 +168,24 @@ def test_no_gl_back_end_is_one_line_naming_the_packages(run_dir, tmp_path, monke
     assert len(lines) == 1 and "egl: lib for egl" in lines[0] and "osmesa: lib for osmesa" in lines[0]
     assert "libegl1 libgl1-mesa-dri" in lines[0] and "libosmesa6" in lines[0]
     assert not (tmp_path / "v.mp4").exists()
+
+
+def test_bench_section_reports_render_speed_beside_its_floor(monkeypatch):
+    """The bench's render section, small (160x120, 4 s of run time): its rows, its target, its tables."""
+    from compliant import bench
+    from compliant.bench import render as bench_render
+    from compliant.bench.markdown import to_markdown
+
+    monkeypatch.setattr(bench_render, "SIZE", (160, 120))
+    monkeypatch.setattr(bench_render, "ENCODE_CLIP", 10)
+    res = bench.run(quick=True, sections=("render",))
+    assert not res["errors"], res["errors"]
+    sec = res["sections"]["render"]
+    names = [r["name"] for r in sec["rows"]]
+    assert names[0] == "draw, empty scene (floor)" and names[-1] == "render_video"
+    assert sec["rows"][0]["x_floor"] == 1.0 and sec["frames"] == 121
+    assert sec["x_real_time"] == sec["rows"][-1]["frames_per_s"] / 30.0
+    (t,) = [t for t in res["targets"] if t["metric"] == "x real time"]
+    assert t["limit"] == 3.0 and t["relation"] == ">=" and t["value"] == sec["x_real_time"]
+    assert "compliant render, 160x120 at 30 fps" in bench.format_report(res)
+    assert "**compliant render** (160x120" in to_markdown(res)

@@ -22,7 +22,7 @@ def _target(subject, metric, value, limit, unit, relation: str) -> dict:
 
 
 def targets(res: dict) -> list[dict]:
-    """Every target of issues 6, 7, 9 and 16 that this result measured."""
+    """Every target of issues 6, 7, 9, 16 and 19 that this result measured."""
     out = []
     ctrl = res.get("sections", {}).get("control")
     if ctrl:
