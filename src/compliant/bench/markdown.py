@@ -101,7 +101,7 @@ def to_markdown(res: dict, command: str | None = None) -> str:
     if "render" in S:
         rd = S["render"]
         w, h = rd["size"]
-        out += [f"**compliant render** ({w}x{h}, {rd['fps']:g} fps, {rd['frames']} frames, best of 2 passes; "
+        out += [f"**compliant render** ({w}x{h}, {rd['fps']:g} fps, {rd['frames']} frames, best of {rd.get('repeats', 2)} passes; "
                 f"target >= {rd['target_x_real_time']:g}x real time):", ""]
         out += _table(["", "frames/s", "x floor", "x real time", "cpu ms/frame", "ffmpeg ms/frame"],
                       [[r["name"], _f(r["frames_per_s"], "{:.1f}"), _f(r["x_floor"]), _f(r["x_real_time"]),

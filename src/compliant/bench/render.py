@@ -32,7 +32,7 @@ from ..viewer.scene import Replay
 SIZE = (640, 480)
 FPS = 30.0
 TARGET_X_REAL_TIME = 3.0
-REPEATS = 2
+REPEATS = 3
 ENCODE_CLIP = 60  # frames kept for the encoder-only row (55 MB at 640x480)
 SHORT = ("identification.enabled=false", "circle.peak_speed_mps=0.1")
 
@@ -68,7 +68,7 @@ def run(quick: bool = True, progress=None) -> dict:
         rows = rp.rows(t_to=t_to, fps=FPS)
         n = len(rows)
         w, h = SIZE
-        out = {"size": list(SIZE), "fps": FPS, "frames": n, "video_s": n / FPS, "target_x_real_time": TARGET_X_REAL_TIME,
+        out = {"size": list(SIZE), "fps": FPS, "frames": n, "video_s": n / FPS, "target_x_real_time": TARGET_X_REAL_TIME, "repeats": REPEATS,
                "rows": []}
         with FrameRenderer(rp, w, h, "cell", rows=rows) as fr:
             def empty():

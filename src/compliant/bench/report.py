@@ -137,7 +137,7 @@ def _scenarios_section(sec: dict) -> list[str]:
 def _render_section(sec: dict) -> list[str]:
     w, h = sec["size"]
     lines = [f"compliant render, {w}x{h} at {sec['fps']:g} fps, {sec['frames']} frames ({sec['video_s']:.1f} s of run time), "
-             "best of 2 passes",
+             f"best of {sec.get('repeats', 2)} passes",
              f"  {'':<32}{'frames/s':>10}{'x floor':>9}{'x real time':>13}{'cpu ms/frame':>14}{'ffmpeg ms/frame':>17}"]
     for r in sec["rows"]:
         lines.append(f"  {r['name']:<32}{r['frames_per_s']:>10.1f}{r['x_floor']:>9.2f}{r['x_real_time']:>13.2f}"
