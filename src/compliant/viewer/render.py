@@ -10,15 +10,19 @@ without a display) or OSMesa's (`MUJOCO_GL=osmesa`, or when EGL cannot start);
 without either, one line names the Debian packages to install.
 
 Speed (software rendering, llvmpipe, on a small machine). What the cell's
-default visuals cost per 640x480 frame, measured on a 2-core machine: 4096 px
+default look cost per 640x480 frame, measured on a 2-core machine: 4096 px
 shadow maps ~220 ms, the floor plane's 5 cm render grid (25600 quads) ~12 ms,
-the rest ~3 ms. The video therefore draws the cell without shadows, with a
-1 m floor grid, no reflections, no skybox and no haze, and with 4x MSAA off
-(`draft_visuals`): a named simplification of the look, not of the geometry
-(every geom and mesh of the model is drawn, at its size and pose; only the
-floor's grid lines, which no physics reads, are coarser). The overlay's text
-is pasted into the read-back frame from glyph tiles (`TextBlitter`); the frame is read back bottom-up and ffmpeg
-(a second process, fed through a pipe while the next frame renders) flips it.
+MuJoCo's bitmap text 2-3 ms. The video therefore draws the cell without
+shadows, reflections, skybox or haze, with a 1 m floor grid, 12x6 facets on
+round primitives, no MSAA and no site markers (`draft_visuals`): a named
+simplification of the look, not of the geometry (every geom and mesh of the
+model is drawn at its size and pose; only the floor's grid lines, which no
+physics reads, are coarser). The overlay's text is pasted into the read-back
+frame from glyph tiles (`TextBlitter`). The frame is read back bottom-up and
+ffmpeg (a second process, fed through a pipe while the next frame renders)
+flips and encodes it; llvmpipe runs on one thread (`LP_NUM_THREADS=1` unless
+set), the other core being ffmpeg's. `compliant bench` (section `render`)
+measures the result.
 """
 
 from __future__ import annotations
@@ -135,7 +139,7 @@ def camera_names(model: mujoco.MjModel) -> list[str]:
 
 def _scene_box(replay: Replay, rows) -> tuple[np.ndarray, np.ndarray]:
     """Bounding box [m] of every body's origin, robot 1's tip and the work-piece over a few of `rows`."""
-    m, d = replay.model, replay.data
+    d = replay.data
     pts = []
     for i in np.unique(np.asarray(rows)[np.linspace(0, len(rows) - 1, min(len(rows), 5)).astype(int)]):
         replay.apply(int(i))
@@ -145,7 +149,6 @@ def _scene_box(replay: Replay, rows) -> tuple[np.ndarray, np.ndarray]:
         if X is not None:
             pts.append(X[None, :3, 3])
     p = np.concatenate(pts)
-    del m
     return p.min(axis=0), p.max(axis=0)
 
 
