@@ -22,7 +22,7 @@ def _target(subject, metric, value, limit, unit, relation: str) -> dict:
 
 
 def targets(res: dict) -> list[dict]:
-    """Every target of issues 6, 7, 9 and 16 that this result measured."""
+    """Every target of issues 6, 7, 9, 16 and 19 that this result measured."""
     out = []
     ctrl = res.get("sections", {}).get("control")
     if ctrl:
@@ -49,6 +49,14 @@ def targets(res: dict) -> list[dict]:
             lim = sc["targets_x_floor"].get(run["experiment"])
             if lim is not None:
                 out.append(_target(run["experiment"], f"us per period / {sc['floor']}", run["x_floor"], lim, "x", "<="))
+    vw = res.get("sections", {}).get("viewer")
+    if vw and not vw.get("skipped"):  # issue 19: run --view at most 1.10x the run without it
+        out.append(_target(f"{vw['experiment']} --view", "us per period / without", vw["x_floor"], vw["target_x_floor"], "x", "<="))
+    rd = res.get("sections", {}).get("render")
+    if rd:  # issue 19: compliant render at least 3x faster than real time at 640x480, 30 fps
+        w, h = rd["size"]
+        out.append(_target(f"compliant render {w}x{h} {rd['fps']:g} fps", "x real time", rd["x_real_time"],
+                           rd["target_x_real_time"], "x", ">="))
     ml = res.get("sections", {}).get("memory_length")
     if ml:  # a run's peak memory independent of its length; the longest run's end-of-run work in seconds
         out.append(_target(ml["experiment"], "peak RSS longest / shortest run", ml["rss_ratio"], ml["target_ratio"], "x", "<="))
@@ -126,6 +134,30 @@ def _scenarios_section(sec: dict) -> list[str]:
                      + ("" if r["completed"] else "  (run did not complete)"))
     lines.append("  us / period: the runner loop's wall time per control period; MuJoCo us: the physics part "
                  "(physics thread); x floor: median of the per-round ratios; x best: best run / the floor's best run")
+    return lines
+
+
+def _viewer_section(sec: dict) -> list[str]:
+    head = f"Streaming to the 3D viewer (run --view into an .rrd file), {sec['experiment']} shortened"
+    if sec.get("skipped"):
+        return [head, f"  skipped: {sec['skipped']}"]
+    return [head + f"; median of {sec['rounds']} interleaved round(s)",
+            f"  without {sec['floor_us_per_cycle']:.0f} us / period, with {sec['view_us_per_cycle']:.0f} us / period: "
+            f"x floor {sec['x_floor']:.3f} (x best {sec['x_floor_best']:.3f}; target <= {sec['target_x_floor']:g}x)",
+            f"  the stream's own time {sec['hook_us_per_cycle']:.1f} us / period: x {sec['x_hook']:.3f} if none of it were hidden; "
+            f"CPU time, all threads: x {sec['x_cpu']:.3f}",
+            f"  {sec['frames']} frames over {sec['sim_time_s']:.1f} s simulated, final send {1e3 * sec['close_s']:.0f} ms, "
+            f"recording {sec['recording_mb']:.2f} MB" + ("" if sec["completed"] else "  (a run did not complete)")]
+
+
+def _render_section(sec: dict) -> list[str]:
+    w, h = sec["size"]
+    lines = [f"compliant render, {w}x{h} at {sec['fps']:g} fps, {sec['frames']} frames ({sec['video_s']:.1f} s of run time), "
+             f"best of {sec.get('repeats', 2)} passes",
+             f"  {'':<32}{'frames/s':>10}{'x floor':>9}{'x real time':>13}{'cpu ms/frame':>14}{'ffmpeg ms/frame':>17}"]
+    for r in sec["rows"]:
+        lines.append(f"  {r['name']:<32}{r['frames_per_s']:>10.1f}{r['x_floor']:>9.2f}{r['x_real_time']:>13.2f}"
+                     f"{r['cpu_ms_per_frame']:>14.2f}{r['child_cpu_ms_per_frame']:>17.2f}")
     return lines
 
 
@@ -241,6 +273,10 @@ def format_report(res: dict) -> str:
         lines += _e2e_section(S["end_to_end"]) + [""]
     if "scenarios" in S:
         lines += _scenarios_section(S["scenarios"]) + [""]
+    if "viewer" in S:
+        lines += _viewer_section(S["viewer"]) + [""]
+    if "render" in S:
+        lines += _render_section(S["render"]) + [""]
     if "memory" in S:
         lines += _memory_section(S["memory"]) + [""]
     if "memory_length" in S:

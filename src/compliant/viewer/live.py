@@ -1,0 +1,78 @@
+"""`compliant run ... --view`: the run streamed to Rerun while it goes (the runner's `watch` hook).
+
+`LiveView(cfg, sink)` is called with every logged row (`tasks.runner.Experiment`'s `watch`); every
+`every`-th row (default: the control rate over `LIVE_FPS`, every 25th cycle at 250 Hz) it takes the
+row just logged (`LogWriter.last_row`), poses its own copy of the run's cell with it
+(`scene.Replay.apply_row`: a cell built from the same configuration and seed before the run, its own
+`MjData`, so it never touches the plant's while the period's physics runs beside it) and buffers a
+frame (`recording.Recorder`). Frames are sent every `FLUSH_S` of wall time (one Rerun call per
+entity: a call costs about a millisecond however many frames it holds), and at `close`. The rate is
+lower than a replay's (`DEFAULT_FPS`): posing a frame costs about 0.5 ms of Python on a loaded
+2-core host, so 10 frames a second of the run (and a send every 2 s) keep the stream under 10 % of
+a run that takes 1-2 ms a period there (`bench.viewer`). The sink is the
+native viewer (spawned) or an .rrd file; what is written is the same recording `compliant view`
+writes of a finished run (entities: `recording`). `bench.viewer` measures what it costs a run.
+"""
+
+from __future__ import annotations
+
+import time
+import uuid
+from pathlib import Path
+
+from .recording import Recorder, rerun_module, save, spawn
+from .scene import Replay
+
+__all__ = ["LiveView", "FLUSH_S", "LIVE_FPS"]
+
+FLUSH_S = 2.0   # wall seconds between sends
+LIVE_FPS = 10.0  # frames per second of simulated time while a run streams
+
+
+class LiveView:
+    """The runner's `watch(ex, t, phase, e_pos, e_f)` that streams to Rerun; never stops the run.
+
+    `sink`: a path (an .rrd file, written), "spawn" (the native viewer, started if not running) or a
+    `rerun.RecordingStream` already connected. `fps`: frames per second of simulated time.
+    """
+
+    def __init__(self, cfg: dict, sink, fps: float = LIVE_FPS, flush_s: float = FLUSH_S, name: str | None = None):
+        rr = rerun_module()
+        self.replay = Replay.from_config(cfg)
+        self.every = max(1, int(round(1.0 / (fps * cfg["control.period_s"]))))
+        if isinstance(sink, rr.RecordingStream):
+            self.rec = sink
+        else:
+            self.rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
+            if sink == "spawn":
+                spawn(self.rec, rr)
+            else:
+                save(self.rec, Path(sink), rr)
+        self.rec.send_recording_name(name or cfg.get("experiment.name", "run"))
+        self.recorder = Recorder(self.rec, self.replay.model, rr)
+        self.recorder.static()
+        self.flush_s = float(flush_s)
+        self._k = -1
+        self._sent = time.perf_counter()
+        self.busy_s = 0.0  # wall time spent in the frames' work and sends (`bench.viewer`)
+
+    def __call__(self, ex, t, phase, e_pos, e_f) -> bool:
+        self._k += 1
+        if self._k % self.every:
+            return False
+        t0 = time.perf_counter()
+        row = ex.log.last_row()
+        self.replay.apply_row(row)
+        self.recorder.add(row, self.replay.data)
+        if t0 - self._sent >= self.flush_s:
+            self.recorder.flush()
+            self._sent = t0
+        self.busy_s += time.perf_counter() - t0
+        return False
+
+    def close(self) -> None:
+        """Send what is left and close the stream (the file is complete after this)."""
+        t0 = time.perf_counter()
+        self.recorder.close()
+        self.rec.disconnect()
+        self.busy_s += time.perf_counter() - t0
