@@ -36,7 +36,7 @@ from ..errors import ConfigError
 from . import figures
 from .metrics import DEPRECATED_KEYS
 
-__all__ = ["THESIS_RESULTS", "CASE_LABELS", "GROUPS", "ACCEPTANCE", "write_report", "comparison_sentences",
+__all__ = ["THESIS_RESULTS", "CASE_LABELS", "FIGURE_LABELS", "GROUPS", "ACCEPTANCE", "write_report", "comparison_sentences",
            "aggregate", "seed_spread", "event_text"]
 
 
@@ -60,6 +60,9 @@ THESIS_RESULTS = {
 
 CASE_LABELS = {"task1-hybrid": "hybrid", "task1-parallel": "parallel", "task2-hybrid": "hybrid",
                "task2-parallel": "parallel Z1", "task2-z2": "parallel Z2", "task2-z3": "parallel Z3"}
+# the figures' legends and bars: Z3 is basic impedance control (f_d = 0 in its law, no force loop to speak of)
+FIGURE_LABELS = {**CASE_LABELS, "task2-parallel": "parallel (Z1)", "task2-z2": "parallel (Z2)",
+                 "task2-z3": "basic impedance (Z3)"}
 
 GROUPS = (
     ("task1", "Task 1: plate held still by robot 2", ("task1-hybrid", "task1-parallel")),
@@ -429,8 +432,19 @@ def _seeds_paragraph(cases) -> str:
             "seed-to-seed change of either case is one another seed would not be expected to undo.")
 
 
+def _first_seed(members) -> str:
+    """" (seed 0)": the seed the time plots show (a case's first), "" when the cases do not say."""
+    seeds = {tuple(c.get("seed_list") or ())[:1] for c in members}
+    return f" (seed {next(iter(seeds))[0]})" if len(seeds) == 1 and () not in seeds else ""
+
+
+def _seeds_note(members) -> str:
+    n = {(c["metrics"] or {}).get("seeds") for c in members}
+    return f" (means over {n.pop()} seeds)" if len(n) == 1 and None not in n else ""
+
+
 def write_report(cases: list[dict], out_dir, explanations: dict[str, str] | None = None,
-                 title: str = "Simulation vs thesis: compliance control experiments") -> Path:
+                 title: str = "Simulation vs thesis: compliance control experiments", formats=("png",)) -> Path:
     """Write `out_dir/report.md` with figures in `out_dir/figures/`; return the report path.
 
     `cases`: dicts with `name` (e.g. "task2-hybrid"), `metrics` (as
@@ -438,7 +452,8 @@ def write_report(cases: list[dict], out_dir, explanations: dict[str, str] | None
     metrics of each seed, in seed order: `metrics` is then replaced by their
     `aggregate`; `seed_list` the seed numbers, for the text), optional `log` (for the time plots; with several seeds the
     first seed's) and optional `thesis` (defaults to `THESIS_RESULTS[name]`).
-    `explanations`: case or group key ("task1", "task2", "impedance") -> text.
+    `explanations`: case or group key ("task1", "task2", "impedance") -> text. `formats`: the figures'
+    ("png",) and a vector format ("svg", "pdf") written beside each PNG.
     """
     cases = _normalise_cases(cases)
     by_name = {c["name"]: c for c in cases}
@@ -464,18 +479,28 @@ def write_report(cases: list[dict], out_dir, explanations: dict[str, str] | None
         md += [f"## {heading}", ""]
         if len(members) > 1:
             md += [f"- {s}" for s in comparison_sentences(members)] + [""]
-        logs = {_label(c["name"]): c["log"] for c in members if c.get("log") is not None}
+        fl = {c["name"]: FIGURE_LABELS.get(c["name"], c["name"]) for c in members}
+        logs = {fl[c["name"]]: c["log"] for c in members if c.get("log") is not None}
+        thesis = {fl[c["name"]]: c["thesis"] for c in members if c["thesis"]}
+        mets = {fl[c["name"]]: c["metrics"] for c in members}
         settle = max((_get(c["metrics"], "settle_s") or 0.0) for c in members)
+        seed = _first_seed(members)
         figs = []
         if logs:
-            figs += [figures.plot_position_error(logs, fig_dir / f"{key}_position_error.png", settle),
-                     figures.plot_force(logs, fig_dir / f"{key}_force_y.png", settle_s=settle),
-                     figures.plot_normal_travel(logs, fig_dir / f"{key}_travel_y.png", settle)]
+            kw = {"formats": formats}
+            figs += [figures.plot_position_error(logs, fig_dir / f"{key}_position_error.png", settle,
+                                                 f"{heading}: radius error on the circle{seed}", thesis=thesis,
+                                                 metrics=mets, **kw),
+                     figures.plot_force(logs, fig_dir / f"{key}_force_y.png", settle_s=settle,
+                                        title=f"{heading}: contact force along y{seed}", thesis=thesis, metrics=mets, **kw),
+                     figures.plot_normal_travel(logs, fig_dir / f"{key}_travel_y.png", settle,
+                                                f"{heading}: tip travel along y{seed}", thesis=thesis, **kw)]
             if key != "impedance":
-                figs.append(figures.plot_orientation_error(logs, fig_dir / f"{key}_orientation_error.png", settle))
-        figs.append(figures.plot_error_bars({_label(c["name"]): c["metrics"] for c in members},
-                                            fig_dir / f"{key}_mean_errors.png",
-                                            thesis={_label(c["name"]): c["thesis"] for c in members if c["thesis"]}))
+                figs.append(figures.plot_orientation_error(logs, fig_dir / f"{key}_orientation_error.png", settle,
+                                                           f"{heading}: orientation error{seed}", **kw))
+        figs.append(figures.plot_error_bars(mets, fig_dir / f"{key}_mean_errors.png", thesis=thesis,
+                                            title=f"{heading}: mean absolute errors{_seeds_note(members)}",
+                                            formats=formats))
         md += [f"![{p.stem}](figures/{p.name})" for p in figs] + [""]
         md += [_explanation(key, explanations), ""]
         for c in members:

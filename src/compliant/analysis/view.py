@@ -29,9 +29,10 @@ from .log import PHASE_CIRCLE
 from .metrics import EULER_NAMES, wrap_angle
 from .stream import is_log_path, log_chunks, log_groups
 
-__all__ = ["LogView", "ViewBuilder", "log_view", "BINS", "SERIES"]
+__all__ = ["LogView", "ViewBuilder", "log_view", "BINS", "SERIES", "SAMPLES", "SPEED_ROWS"]
 
 BINS = 2048  # at least this many bins over a run once it is decimated (~3 per pixel column of a figure)
+SPEED_ROWS = 10  # the speeds' window: 10 rows, 40 ms at 250 Hz (the metrics' APPROACH_WINDOW_S)
 _XYZ = "xyz"
 
 
@@ -49,11 +50,33 @@ def _series_of(groups) -> dict:
                 wrap_angle(np.asarray(c["euler_ref"])[:, j] - np.asarray(c["euler"])[:, j])))
     for j in range(groups.get("qd_hat", 0)):
         s[f"qd_{j + 1}"] = (("qd_hat",), lambda c, j=j: np.asarray(c["qd_hat"])[:, j])
+    for j in range(groups.get("tau", 0)):
+        s[f"tau_{j + 1}"] = (("tau",), lambda c, j=j: np.asarray(c["tau"])[:, j])
+    if groups.get("plate_euler", 0) == 3:
+        for j, name in enumerate(EULER_NAMES):
+            s[f"plate_{name}"] = (("plate_euler",), lambda c, j=j: np.degrees(np.asarray(c["plate_euler"])[:, j]))
+    for g, name in (("p", "v_y"), ("p_ref", "v_ref_y")):  # filled in by ViewBuilder.feed (a window over rows)
+        if groups.get(g, 0) >= 2:
+            s[name] = ((g,), lambda c, name=name: c[name])
+    return s
+
+
+def _samples_of(groups) -> dict:
+    """Sampled series (one row a bin) -> its values from a chunk, for the groups a log has."""
+    s = {}
+    for g in ("p", "p_ref"):
+        if groups.get(g, 0) == 3:
+            for j in (0, 2):
+                s[f"{g}_{_XYZ[j]}"] = lambda c, g=g, j=j: np.asarray(c[g])[:, j]
+    if "e_pos" in groups:
+        s["e_pos_mm"] = lambda c: np.asarray(c["e_pos"]) * 1e3
     return s
 
 
 SERIES = ("e_pos_mm [mm]", "f_e_x/y/z, f_ref_x/y/z, f_true_x/y/z [N]", "p_x/y/z [m]",
-          "d_phi/theta/psi: wrap(euler_ref - euler) [deg]", "qd_1..k [rad/s]")  # what `log_view` keeps
+          "d_phi/theta/psi: wrap(euler_ref - euler) [deg]", "qd_1..k [rad/s]", "tau_1..k [N m]",
+          "plate_phi/theta/psi [deg]", "v_y, v_ref_y: speed along W y over SPEED_ROWS rows [mm/s]")  # `log_view`'s
+SAMPLES = ("p_x, p_z, p_ref_x, p_ref_z [m]", "e_pos_mm [mm]")  # kept at each bin's first row
 
 
 @dataclass
@@ -69,6 +92,9 @@ class LogView:
     rows: int = 0
     width: int = 1
     settle_s: float | None = None
+    ts: np.ndarray | None = None
+    phase_s: np.ndarray | None = None
+    samples: dict = field(default_factory=dict)
 
     def __getitem__(self, name) -> np.ndarray:
         return self.series[name]
@@ -122,6 +148,9 @@ def _combine(rec: dict, names, width: int) -> dict:
     ends = np.r_[starts[1:], len(new)] - 1
     out = {"row0": rec["row0"][starts], "seg": rec["seg"][starts], "phase": rec["phase"][starts],
            "t0": rec["t0"][starts], "t1": rec["t1"][ends]}
+    for k in rec:
+        if k.endswith(":first"):
+            out[k] = rec[k][starts]
     group = np.cumsum(new) - 1
     big = np.iinfo(np.int64).max
     for s in names:
@@ -143,7 +172,10 @@ class ViewBuilder:
             if g not in groups:
                 raise ConfigError(f"log has no column {g!r} to plot; columns: {sorted(groups)}")
         self.series = _series_of(groups)
-        self.groups = ["t", "phase"] + sorted({g for gs, _ in self.series.values() for g in gs})
+        self.sampled = _samples_of(groups)
+        sampled_groups = {g for g in ("p", "p_ref", "e_pos") if g in groups}
+        self.groups = ["t", "phase"] + sorted({g for gs, _ in self.series.values() for g in gs} | sampled_groups)
+        self._carry = None  # the last SPEED_ROWS rows of t, p_y, p_ref_y (the speeds' window across chunks)
         self.settle_s, self.bins = settle_s, int(bins)
         self._b = _Bins(self.series, bins)
         self._first, self._first3 = {}, None
@@ -160,6 +192,7 @@ class ViewBuilder:
         if not n:
             return
         phase = np.asarray(c["phase"])
+        c = self._speeds(c, t)
         vals = {s: np.asarray(f(c), dtype=float) for s, (_, f) in self.series.items()}
         circle = phase == PHASE_CIRCLE
         if self._t3 is None and circle.any():
@@ -179,21 +212,45 @@ class ViewBuilder:
         for s, v in vals.items():
             rec[f"{s}:min"] = rec[f"{s}:max"] = v
             rec[f"{s}:imin"] = rec[f"{s}:imax"] = rows
+        for s, f in self.sampled.items():
+            rec[f"{s}:first"] = np.asarray(f(c), dtype=float)
         self._b.add(rec)
         self._row += n
+
+    def _speeds(self, c, t):
+        """The chunk with `v_y` / `v_ref_y`: (x[i] - x[i - SPEED_ROWS]) / (t[i] - t[i - SPEED_ROWS]) [mm/s]
+        along W y, NaN for the log's first SPEED_ROWS rows."""
+        names = [(g, v) for g, v in (("p", "v_y"), ("p_ref", "v_ref_y")) if v in self.series]
+        if not names:
+            return c
+        k = SPEED_ROWS
+        cur = [t] + [np.asarray(c[g])[:, 1] for g, _ in names]
+        full = cur if self._carry is None else [np.concatenate([a, b]) for a, b in zip(self._carry, cur)]
+        m = len(full[0]) - t.size  # rows carried in front of this chunk
+        out = dict(c)
+        tt = full[0]
+        for (_, v), x in zip(names, full[1:]):
+            sp = np.full(tt.size, np.nan)
+            if tt.size > k:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    sp[k:] = (x[k:] - x[:-k]) / (tt[k:] - tt[:-k]) * 1e3
+            out[v] = sp[m:]
+        self._carry = [a[-k:] for a in full]
+        return out
 
     def view(self) -> LogView:
         series, row, b = self.series, self._row, self._b
         if row == 0:
             return LogView(np.zeros(0), np.zeros(0, np.int8), {s: np.zeros(0) for s in series}, {}, None, 0, 1,
-                           self.settle_s)
+                           self.settle_s, np.zeros(0), np.zeros(0, np.int8), {s: np.zeros(0) for s in self.sampled})
         a = b.all()
         if b.width == 1:  # every row, as logged
             return LogView(a["t0"], a["phase"], {s: a[f"{s}:min"] for s in series}, self._first, self._first3,
-                           row, 1, self.settle_s)
+                           row, 1, self.settle_s, a["t0"], a["phase"], {s: a[f"{s}:first"] for s in self.sampled})
         # about `bins` bins whatever the length (the doubling leaves 1-2x that): rows per bin need not be a power of 2
         width = max(b.width, -(-row // self.bins))
         a = _combine(a, series, width)
+        samples = {s: a[f"{s}:first"] for s in self.sampled}
         # two points a bin, the extremes in the order they occurred, at the bin's first and last time
         t = np.stack([a["t0"], a["t1"]], axis=1).ravel()
         phase = np.repeat(a["phase"], 2)
@@ -202,7 +259,8 @@ class ViewBuilder:
             lo, hi = a[f"{s}:min"], a[f"{s}:max"]
             min_first = a[f"{s}:imin"] <= a[f"{s}:imax"]
             out[s] = np.stack([np.where(min_first, lo, hi), np.where(min_first, hi, lo)], axis=1).ravel()
-        return LogView(t, phase, out, self._first, self._first3, row, width, self.settle_s)
+        return LogView(t, phase, out, self._first, self._first3, row, width, self.settle_s, a["t0"], a["phase"],
+                       samples)
 
 
 def log_view(log, settle_s: float | None = None, bins: int = BINS) -> LogView:

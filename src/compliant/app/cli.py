@@ -76,6 +76,19 @@ def _bind_address(text: str) -> str:
     return text
 
 
+def _figure_formats(text: str) -> tuple[str, ...]:
+    """argparse type: "png", "png,svg" or "png,pdf" -> ("png", ...): PNG always, plus a vector copy for papers
+    (the formats of analysis.figures.FIGURE_FORMATS, kept equal by a test; not imported: matplotlib is heavy)."""
+    parts = [p.strip().lower() for p in text.split(",")]
+    bad = [p for p in parts if p not in FIGURE_FORMATS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"{bad[0]!r} is invalid; valid: png, svg, pdf, comma-separated, e.g. png,svg "
+                                         "(PNG is always written)")
+    return ("png",) + tuple(dict.fromkeys(p for p in parts if p != "png"))
+
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+_FIG_HELP = "figure files: png (always) plus svg or pdf, e.g. png,svg (default png)"
 _PORT = _int_in(0, 65535, " (0: ephemeral)")
 # the range of tasks.experiments.check_seed, which checks seeds from configuration files (kept equal by a test)
 _SEED = _int_in(0, 2**32 - 1)
@@ -147,6 +160,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--ft", help="netft://HOST:PORT or modbus://HOST:PORT wrench sensor (with --plant)")
     run.add_argument("--key", metavar="FILE", help="robot-link key file shared with serve-cell (with --plant; default $COMPLIANT_KEY_FILE, else ~/.config/compliant/cell.key)")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC", help="inject a fault, e.g. ft-dropout@12s:0.2s, packet-loss:5%%, ft-nan@10s, overrun@8s:20ms")
+    run.add_argument("--figure-format", type=_figure_formats, default=("png",), metavar="FORMATS", help=_FIG_HELP)
     srv = sub.add_parser("serve-cell", help="serve the simulated cell as a robot controller on UDP, with its F/T device (for run --plant)")
     srv.add_argument("name", nargs="?", help="experiment whose cell to serve (default: the schema's defaults); use the one you will run")
     srv.add_argument("--config", help="TOML file whose keys override the experiment's")
@@ -168,6 +182,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--seeds", type=_int_in(1, 100), default=3, metavar="N",
                       help="seeds per experiment (default 3); an ordering is stated only when it exceeds their spread")
     cmp_.add_argument("--quiet", action="store_true", help="no progress bar or per-run lines (the summary table still prints)")
+    cmp_.add_argument("--figure-format", type=_figure_formats, default=("png",), metavar="FORMATS", help=_FIG_HELP)
     exp = sub.add_parser("export", help="export a run's log as CSV or MATLAB")
     exp.add_argument("run_dir")
     exp.add_argument("--format", required=True, choices=("csv", "mat"))

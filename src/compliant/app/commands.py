@@ -75,7 +75,7 @@ def cmd_run(args) -> int:
     for name, cfg, out in zip(names, cfgs, outs):
         make_out_dir(out, overwrite)
         res = runner.run_experiment(cfg, out, progress=not args.quiet, plant=getattr(args, "plant", None), ft=getattr(args, "ft", None), faults=getattr(args, "fault", None) or [],
-                                    key_file=key_file)
+                                    key_file=key_file, figure_formats=getattr(args, "figure_format", ("png",)))
         results.append((name, res))
         print(f"{name}: wrote {out}")
     print(side_by_side([(n, r.metrics) for n, r in results], THESIS_RESULTS, quiet=args.quiet))
@@ -94,7 +94,8 @@ def cmd_compare(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     seeds = getattr(args, "seeds", 3)
     check_compare_dir(out, compare.run_dirs(out, ALL, args.seed, seeds))
-    res = compare.compare_all(out, seed=args.seed, progress=not args.quiet, seeds=seeds)
+    res = compare.compare_all(out, seed=args.seed, progress=not args.quiet, seeds=seeds,
+                              figure_formats=getattr(args, "figure_format", ("png",)))
     print(res.summary())
     print(f"report: {res.report}")
     return 0 if all(m.get("completed") for c in res.cases for m in c["seeds"]) else 1

@@ -124,12 +124,12 @@ class Comparison:
 
 
 def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds: int = DEFAULT_SEEDS,
-                overrides=None) -> Comparison:
+                overrides=None, figure_formats=("png",)) -> Comparison:
     """Run every experiment in `names` with `seeds` seeds from `seed` on and write `out_dir/report.md`.
 
     `overrides`: `--set` strings applied to every experiment (tests use them for short runs). Every
     configuration is validated before the first run. The report's time plots show each experiment's
-    first seed.
+    first seed. `figure_formats`: ("png",) and a vector format ("svg", "pdf"), for the runs and the report.
     """
     out = Path(out_dir)
     seeds_run = seed_list(seed, seeds)
@@ -145,12 +145,13 @@ def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds:
         for s in seeds_run:
             k += 1
             d = out / name / f"seed-{s}"
-            res = run_experiment(cfgs[(name, s)], d, progress=progress, label=f"{name} seed {s}", run_of=(k, n))
+            res = run_experiment(cfgs[(name, s)], d, progress=progress, label=f"{name} seed {s}", run_of=(k, n),
+                                 figure_formats=figure_formats)
             per_seed.append(res.metrics)
             if log is None:  # the report's time plots: the bounded view of the log, read in chunks
                 log = log_view(d / LOG_DIRNAME, settle_s=cfgs[(name, s)]["task.settle_s"])
         cases.append({"name": name, "metrics": per_seed[0], "seeds": per_seed, "seed_list": seeds_run, "log": log})
-    return Comparison(write_report(cases, out, EXPLANATIONS), cases)
+    return Comparison(write_report(cases, out, EXPLANATIONS, formats=figure_formats), cases)
 
 
 def summary_table(cases: list[dict]) -> str:

@@ -518,7 +518,8 @@ def _identification_json(ex: Experiment) -> dict:
 
 
 def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=None, faults=(), label: str | None = None,
-                   run_of: tuple[int, int] | None = None, key_file=None, watch=None, figures: bool = True) -> RunResult:
+                   run_of: tuple[int, int] | None = None, key_file=None, watch=None, figures: bool = True,
+                   figure_formats=("png",)) -> RunResult:
     """Run `cfg` and write everything into `out_dir`.
 
     `progress`: a bar on stderr while it is a terminal and one final line either way (`Progress`),
@@ -531,7 +532,7 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     `runtime.robot_link.default_key_path()`); `faults` are `--fault` specs (plant.faults),
     injected in either case (tasks.plant_rig). Bad options raise ConfigError
     before anything is written. `watch`: see `Experiment` (in process only); `figures=False`: no
-    figures (a sweep's or a tuning's many runs).
+    figures (a sweep's or a tuning's many runs); `figure_formats`: ("png",) and a vector format ("svg", "pdf").
     """
     rig = None
     if plant is not None or ft is not None or faults:
@@ -561,9 +562,45 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     trip = next((e for e in metrics["safety_events"] if e["trip"]), None)
     if figures and ex.log.rows_written:  # the overview always, the phase-3 plots once the circle began; a trip marked
         plot_run(ex.view, out_dir, settle_s=cfg["task.settle_s"],
-                 trip=None if trip is None else (trip["t"], trip["reason"]))
+                 trip=None if trip is None else (trip["t"], trip["reason"]), info=figure_info(cfg, metrics, ex.r1),
+                 formats=figure_formats)
     progress.done(run_line(label, metrics))
     return RunResult(metrics, out_dir)
+
+
+def run_label(cfg: dict) -> str:
+    """The run's name in its figures' titles and legends: "task1 parallel (seed 0)", "task2 parallel Z1 (seed 3)",
+    "task2 basic impedance Z3 (seed 0)"; another experiment by its name (and scheme where the name lacks it)."""
+    name, scheme, seed = cfg["experiment.name"], cfg["experiment.scheme"], cfg.get("seed", 0)
+    if name in ALL:
+        case = {"task2-parallel": "parallel Z1", "task2-z2": "parallel Z2", "task2-z3": "basic impedance Z3"}
+        head = f"{cfg['experiment.task']} {case.get(name, scheme)}"
+    else:
+        head = name if scheme in name else f"{name} ({scheme})"
+    return f"{head} (seed {seed})"
+
+
+def figure_info(cfg: dict, metrics: dict, robot1):
+    """What the run's figures say beyond its log (`figures.RunInfo`): its label, the thesis's result for a
+    built-in experiment (noted when the run changed the task), its metrics and safety events, robot 1's
+    torque limits, robot 2's swing amplitude in task 2, and whether the tip's path has a plane to draw."""
+    from ..analysis.figures import RunInfo  # noqa: PLC0415 (heavy: matplotlib, only when a run is plotted)
+    from ..analysis.report import THESIS_RESULTS  # noqa: PLC0415 (imports the figures)
+
+    name, scenario = cfg["experiment.name"], scenario_cell.is_scenario(cfg)
+    changed = metrics.get("task_changes") or {}
+    note = f"task changed from the thesis's ({', '.join(changed)}): its values not like for like" if changed else ""
+    skip = ""
+    if scenario:
+        skip = "a scenario's path: its surface's tangent plane is not in the log"
+    elif cfg["compliance.frame"] != "fixed":
+        skip = f"compliance.frame = {cfg['compliance.frame']!r}: the circle turns with the frame, not in W's x-z plane"
+    task2 = not scenario and cfg["experiment.task"] == "task2"
+    return RunInfo(label=run_label(cfg), thesis=THESIS_RESULTS.get(name) if name in ALL else None, thesis_note=note,
+                   metrics=metrics, events=metrics.get("safety_events") or (),
+                   tau_max=None if robot1 is None else np.asarray(robot1.limits.tau_max, dtype=float),
+                   plate_amplitude_deg=float(cfg["robot2.amplitude_deg"]) if task2 else None,
+                   path_plane=None if skip else "xz", path_skip=skip)
 
 
 # The keys that define the task the thesis measured (not the controller): when a run changes one
@@ -583,4 +620,4 @@ def task_changes(cfg: dict) -> dict:
     return {k: {"thesis": base[k], "run": cfg[k]} for k in TASK_KEYS if cfg[k] != base[k]}
 
 
-__all__ = ["run_experiment", "RunResult", "Experiment"]
+__all__ = ["run_experiment", "RunResult", "Experiment", "run_label", "figure_info"]
