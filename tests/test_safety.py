@@ -286,7 +286,8 @@ def test_a_trip_in_phase_3_still_writes_every_figure(tmp_path):
     _, log, _, i0, tail = _run_with_trip(
         tmp_path, ["identification.enabled=false", "circle.peak_speed_mps=0.1"], "ft-nan@5s")
     assert log["phase"][i0 - 1] == 3 and log["t"][-1] - log["t"][i0] == pytest.approx(tail, abs=1e-9)
-    for f in ("overview.png", "position_error.png", "force_y.png", "travel_y.png", "orientation_error.png"):
+    for f in ("overview.png", "torques.png", "position_error.png", "force_y.png", "travel_y.png",
+              "orientation_error.png", "path.png"):
         assert (tmp_path / f).stat().st_size > 10000, f
     from matplotlib.image import imread
 

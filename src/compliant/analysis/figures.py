@@ -169,7 +169,7 @@ def _finish(fig, axes, settle_s, title, trip=None, t_trip_axis=None, xlabel=T3_L
     return fig
 
 
-def _legend(fig, axes, ncol=3):
+def _legend(fig, axes, ncol=None):
     """One legend for the figure, below its axes (it hides no data; a fixed place costs nothing to find)."""
     handles, labels = {}, []
     for ax in axes:
@@ -178,8 +178,10 @@ def _legend(fig, axes, ncol=3):
                 handles[lab] = h
                 labels.append(lab)
     if labels:
+        if ncol is None:  # as many columns as fit the width (about 110 characters of small type)
+            ncol = max(1, min(len(labels), 3, 110 // (max(len(k) for k in labels) + 6)))
         fig.legend([handles[k] for k in labels], labels, loc="outside lower center", fontsize="small",
-                   ncol=min(ncol, len(labels)), frameon=False)
+                   ncol=ncol, frameon=False)
 
 
 def _save(fig, path, formats=("png",)) -> Path:
@@ -212,20 +214,21 @@ def _table(ax, rows, loc="upper left"):
         return None
     x, ha = (0.01, "left") if loc.endswith("left") else (0.99, "right")
     return ax.text(x, 0.98, "\n".join(rows), transform=ax.transAxes, ha=ha, va="top", family="monospace",
+                   multialignment="left",
                    fontsize="x-small", bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.85, "edgecolor": "0.7"})
 
 
 def _stat_rows(key, unit, thesis, metrics, labels, note=""):
     """Table rows "label  max  mean" of the run's own statistic (after settling) and the thesis's, where they
     exist; one run's rows are "this run" and "thesis", an overlay's name their labels. `note`: a last line."""
-    rows = [f"|error| [{unit}]".ljust(24) + "   max   mean"]
+    rows = [f"|error| [{unit}]".ljust(28) + "   max   mean"]
     for lab in labels:
         for who, src in (("", metrics.get(lab)), ("thesis", thesis.get(lab))):
             mx, mean = _stat(src, key, "max"), _stat(src, key, "mean")
             if mx is None and mean is None:
                 continue
             name = (f"{who} {lab}".strip() if len(labels) > 1 else (who or "this run"))
-            rows.append(f"{name[:24]:24s} {_num(mx):>5s} {_num(mean):>6s}")
+            rows.append(f"{name[:28]:28s} {_num(mx):>5s} {_num(mean):>6s}")
     return rows + ([note] if note and len(rows) > 1 else [])
 
 
@@ -458,15 +461,16 @@ def _whole_run(fig, axes, v, spans, title, trip, events, ncol=3):
     _mark_events(list(axes), events, trip)
     _finish(fig, axes, None, title, trip, None if trip is None else trip[0], xlabel="time since the run began [s]",
             legend=False)
-    handles, labels = {}, []
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in handles:
-                handles[lab] = h
-                labels.append(lab)
+    for ax in axes:  # each panel's lines beside it; the phases (and the marks) below
+        h, lab = ax.get_legend_handles_labels()
+        keep = [(a, b) for a, b in zip(h, lab) if b != "safety trip" and not b.startswith("safety event")]
+        if keep:
+            ax.legend(*zip(*keep), loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="x-small", frameon=False)
+    marks = [(a, b) for a, b in zip(*axes[0].get_legend_handles_labels())
+             if b == "safety trip" or b.startswith("safety event")]
     ph = _phase_handles(spans)
-    fig.legend([handles[k] for k in labels] + ph, labels + [h.get_label() for h in ph], loc="outside lower center",
-               fontsize="small", ncol=ncol, frameon=False)
+    fig.legend([a for a, _ in marks] + ph, [b for _, b in marks] + [h.get_label() for h in ph],
+               loc="outside lower center", fontsize="small", ncol=ncol, frameon=False)
     return fig
 
 
@@ -484,30 +488,30 @@ def draw_overview(log, trip=None, title: str | None = None, *, label="run", even
         raise ConfigError("log has no rows to plot")
     qd = [s for s in v.series if s.startswith("qd_")]
     speed = "v_y" in v
-    fig, axes = _new(2 + speed + bool(qd), height=1.9, width=8.0)
+    fig, axes = _new(2 + speed + bool(qd), height=1.9, width=9.0)
     a = iter(axes)
     ax = next(a)
-    ax.plot(t, v["f_e_y"], linewidth=1.0, label=f"{label}: measured f_y")
-    ax.plot(t, v["f_ref_y"], "k--", linewidth=1.0, label="force reference f_ref_y")
+    ax.plot(t, v["f_e_y"], linewidth=1.0, label=f"{label}:\nmeasured f_y")
+    ax.plot(t, v["f_ref_y"], "k--", linewidth=1.0, label="reference f_ref_y")
     ax.plot(t, v["f_true_y"], linewidth=0.8, alpha=0.7, label="true f_y (simulation)")
     ax.set_ylabel("force along y [N]")
     if speed:
         ax = next(a)
-        ax.plot(t, v["v_y"], linewidth=1.0, color="C2", label=f"tip speed along y over {SPEED_ROWS} cycles")
+        ax.plot(t, v["v_y"], linewidth=1.0, color="C2", label=f"tip, over {SPEED_ROWS} cycles")
         if "v_ref_y" in v:
-            ax.plot(t, v["v_ref_y"], "k--", linewidth=1.0, label="approach reference (logged p_ref)")
+            ax.plot(t, v["v_ref_y"], "k--", linewidth=1.0, label="reference\n(the logged p_ref's)")
         ax.set_ylabel("speed along y\n(approach axis) [mm/s]")
     ax = next(a)
     for k, c in enumerate("xyz"):
-        ax.plot(t, (v[f"p_{c}"] - v.first[f"p_{c}"]) * 1e3, linewidth=1.0, color=f"C{k + 3}", label=f"tip offset {c}")
+        ax.plot(t, (v[f"p_{c}"] - v.first[f"p_{c}"]) * 1e3, linewidth=1.0, color=f"C{k + 3}", label=c)
     ax.set_ylabel("tip offset from\nthe start [mm]")
     if qd:
         ax = next(a)
         for j, s in enumerate(qd):
-            ax.plot(t, v[s], linewidth=0.8, label=f"joint {j + 1} speed")
+            ax.plot(t, v[s], linewidth=0.8, label=f"joint {j + 1}")
         ax.set_ylabel("joint speed [rad/s]")
     title = title or f"{label}: whole run"
-    return _whole_run(fig, list(axes), v, _phase_spans(v), title, trip, events, ncol=4)
+    return _whole_run(fig, list(axes), v, _phase_spans(v), title, trip, events, ncol=3)
 
 
 def plot_overview(log, path, trip=None, title: str | None = None, formats=("png",), **kw) -> Path:
@@ -527,12 +531,12 @@ def draw_torques(log, tau_max, trip=None, title: str | None = None, *, label="ru
         raise ConfigError(f"tau_max must give {len(taus)} positive limits (one a joint), got {tau_max.tolist()}")
     fig, (ax,) = _new(1, height=3.2, width=8.0)
     for j, s in enumerate(taus):
-        ax.plot(v.t, 100.0 * v[s] / tau_max[j], linewidth=0.8, label=f"joint {j + 1} (limit {tau_max[j]:.0f} N m)")
+        ax.plot(v.t, 100.0 * v[s] / tau_max[j], linewidth=0.8, label=f"joint {j + 1} ({tau_max[j]:.0f} N m)")
     for s in (1, -1):
-        ax.axhline(100.0 * s, color="k", linestyle="--", linewidth=1.0, label="limit +-tau_max" if s == 1 else None)
+        ax.axhline(100.0 * s, color="k", linestyle="--", linewidth=1.0, label="limits +-tau_max" if s == 1 else None)
     ax.set_ylabel("torque / tau_max [%]")
     title = title or f"{label}: robot 1 joint torques against their limits"
-    return _whole_run(fig, [ax], v, _phase_spans(v), title, trip, events, ncol=4)
+    return _whole_run(fig, [ax], v, _phase_spans(v), title, trip, events, ncol=3)
 
 
 def plot_torques(log, path, tau_max, trip=None, title: str | None = None, formats=("png",), **kw) -> Path:
@@ -560,7 +564,7 @@ def draw_plate_angle(log, amplitude_deg: float | None = None, trip=None, title: 
         for s in (1, -1):
             ax.axhline(s * amplitude_deg, color="k", linestyle="--", linewidth=0.8,
                        label=f"robot 2's amplitude +-{amplitude_deg:g} deg" if s == 1 else None)
-    ax.set_ylabel("plate angle from the start [deg]")
+    ax.set_ylabel("plate angle change [deg]")
     title = title or f"{label}: robot 2's plate angle"
     return _whole_run(fig, [ax], v, _phase_spans(v), title, trip, events)
 

@@ -23,7 +23,9 @@ from pathlib import Path
 from ..analysis.log import LOG_DIRNAME, RUN_MARKERS, looks_like_run
 from ..errors import ConfigError
 
-RUN_FIGURES = ("overview.png", "position_error.png", "force_y.png", "travel_y.png", "orientation_error.png")  # plot_run
+RUN_FIGURE_STEMS = ("overview", "torques", "plate_angle", "position_error", "force_y", "travel_y", "orientation_error",
+                    "path")  # analysis.figures.plot_run (kept equal by a test)
+RUN_FIGURES = tuple(f"{s}.{ext}" for s in RUN_FIGURE_STEMS for ext in ("png", "svg", "pdf"))  # --figure-format
 RUN_FILES = ("config.toml", "metrics.json", "identification.json", "log.csv", "log.units.json", "log.mat", *RUN_FIGURES)
 LOG_FILE_RE = re.compile(r"^(_schema\.json|part-\d{5,}\.parquet|\.part-\d{5,}\.parquet\.tmp)$")  # analysis.log
 

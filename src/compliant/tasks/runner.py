@@ -589,7 +589,7 @@ def figure_info(cfg: dict, metrics: dict, robot1):
 
     name, scenario = cfg["experiment.name"], scenario_cell.is_scenario(cfg)
     changed = metrics.get("task_changes") or {}
-    note = f"task changed from the thesis's ({', '.join(changed)}): its values not like for like" if changed else ""
+    note = f"task changed ({', '.join(changed)}): thesis values not like for like" if changed else ""
     skip = ""
     if scenario:
         skip = "a scenario's path: its surface's tangent plane is not in the log"
