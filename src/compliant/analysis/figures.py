@@ -125,10 +125,24 @@ def _circle(v: LogView):
 
 
 def _new(nrows=1, height=3.2, ncols=1, width=7.0, sharex=True):
-    fig = Figure(figsize=(width, height * nrows), layout="constrained")
+    """A figure of `nrows` x `ncols` axes, laid out by `_place` (fixed margins in inches: a layout engine
+    measures every artist before each save, about a fifth of a run's figure time)."""
+    fig = Figure(figsize=(width, height * nrows))
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
     return fig, (axes[:, 0] if ncols == 1 else axes.ravel())
+
+
+def _place(fig, legend_rows=0, right_in=0.25, top_in=0.45, left_in=1.0, wspace_in=0.0):
+    """Fixed margins [in]: the y labels (two lines fit in `left_in`), the title on top, the x label and
+    `legend_rows` rows of a legend below, `right_in` on the right (the whole-run figures' legends)."""
+    w, h = fig.get_size_inches()
+    bottom_in = 0.55 + 0.19 * legend_rows + (0.1 if legend_rows else 0.0)
+    ncols = max(1, len({round(ax.get_subplotspec().colspan.start) for ax in fig.axes if ax.get_subplotspec()}))
+    panel_w = (w - left_in - right_in - wspace_in * (ncols - 1)) / ncols
+    fig.subplots_adjust(left=left_in / w, right=1 - right_in / w, top=1 - top_in / h, bottom=bottom_in / h,
+                        hspace=0.12 * 3.2 / max(0.8, (h - top_in - bottom_in) / max(1, len(fig.axes) // ncols)),
+                        wspace=wspace_in / panel_w if ncols > 1 else 0.2)
 
 
 def _trip_title(trip, title):
@@ -165,11 +179,12 @@ def _finish(fig, axes, settle_s, title, trip=None, t_trip_axis=None, xlabel=T3_L
     if title:
         fig.suptitle(title, fontsize="medium")
     if legend:
-        _legend(fig, axes)
+        _place(fig, _legend(fig, axes))
     return fig
 
 
-def _legend(fig, axes, ncol=None):
+def _legend(fig, axes, ncol=None) -> int:
+    """One legend for the figure, below its axes (it hides no data); returns its number of rows."""
     """One legend for the figure, below its axes (it hides no data; a fixed place costs nothing to find)."""
     handles, labels = {}, []
     for ax in axes:
@@ -180,8 +195,10 @@ def _legend(fig, axes, ncol=None):
     if labels:
         if ncol is None:  # as many columns as fit the width (about 110 characters of small type)
             ncol = max(1, min(len(labels), 3, 110 // (max(len(k) for k in labels) + 6)))
-        fig.legend([handles[k] for k in labels], labels, loc="outside lower center", fontsize="small",
-                   ncol=ncol, frameon=False)
+        fig.legend([handles[k] for k in labels], labels, loc="lower center", bbox_to_anchor=(0.5, 0.0),
+                   fontsize="small", ncol=ncol, frameon=False)
+        return -(-len(labels) // ncol) + sum(k.count("\n") for k in labels[::ncol])
+    return 0
 
 
 def _save(fig, path, formats=("png",)) -> Path:
@@ -469,8 +486,10 @@ def _whole_run(fig, axes, v, spans, title, trip, events, ncol=3):
     marks = [(a, b) for a, b in zip(*axes[0].get_legend_handles_labels())
              if b == "safety trip" or b.startswith("safety event")]
     ph = _phase_handles(spans)
+    n = len(marks) + len(ph)
     fig.legend([a for a, _ in marks] + ph, [b for _, b in marks] + [h.get_label() for h in ph],
-               loc="outside lower center", fontsize="small", ncol=ncol, frameon=False)
+               loc="lower center", bbox_to_anchor=(0.5, 0.0), fontsize="small", ncol=ncol, frameon=False)
+    _place(fig, -(-n // ncol), right_in=1.9)
     return fig
 
 
@@ -656,7 +675,7 @@ def draw_path(log, settle_s: float | None = None, trip=None, title: str | None =
         a.grid(True, alpha=0.3)
     title = _trip_title(trip, title or f"{label}: tip path on the plate")
     fig.suptitle(title, fontsize="medium")
-    _legend(fig, list(axes))
+    _place(fig, _legend(fig, list(axes)), top_in=0.65, wspace_in=1.0)
     return fig
 
 
