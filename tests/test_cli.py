@@ -73,6 +73,8 @@ SHORT = ("--quiet", "--set", "identification.enabled=false", "--set", "circle.pe
 # a run with a foreign file mixed/, a non-UTF-8 latin1.toml, a bad-seed seed.toml. Each case must exit 2 with one
 # line on stderr naming the problem, no traceback, and write nothing (no folder or file appears or changes).
 BAD_INPUT = [
+    (["run", "task1-parallel", "--figure-format", "png,eps", "--out", "{T}/new"], "'eps' is invalid; valid: png, svg, pdf"),
+    (["compare", "--figure-format", "jpg", "--out", "{T}/new"], "'jpg' is invalid; valid: png, svg, pdf"),
     (["run", "task1-parallel", "--out", "/proc/x/run"], "--out '/proc/x/run' cannot be created"),
     (["run", "task1-parallel", "--out", "{T}/f.txt"], "is a file, not a folder"),
     (["run", "task1-parallel", "--out", "{T}/f.txt/sub"], "is a file, not a folder"),

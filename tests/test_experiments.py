@@ -384,6 +384,8 @@ def test_compare_runs_seeds_with_progress_and_a_summary(tmp_path, capsys):
     md = res.report.read_text()
     assert "Each case ran with 2 seeds (seeds 3-4)" in md and "| task1-hybrid | seed range (max - min) |" in md
     assert "means over 2 seeds" in md
+    assert "Figures of `task1-parallel/seed-3`: [whole-run timeline](task1-parallel/seed-3/overview.png)" in md
+    assert (tmp_path / "c" / "task1-parallel" / "seed-3" / "path.png").is_file()
     table = res.summary().splitlines()
     assert table[0].split()[:3] == ["experiment", "seeds", "completed"]
     assert table[2].split()[:3] == ["task1-hybrid", "2", "2/2"] and table[3].split()[:3] == ["task1-parallel", "2", "2/2"]

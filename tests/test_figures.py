@@ -287,3 +287,42 @@ def test_run_labels_name_experiment_scheme_and_seed():
     assert follow.path_plane is None and "compliance.frame" in follow.path_skip and follow.thesis is None
     t1 = figure_info(load_config("task1-hybrid", seed=0), {}, None)
     assert t1.plate_amplitude_deg is None  # the plate is held still in task 1
+
+
+def test_the_report_links_each_case_s_own_run_figures(tmp_path):
+    m = {"position_error_mm": {"max": 1.0, "mean": 0.3, "std": 0.2}, "force_error_n": {"max": 3.0, "mean": 1.0, "std": 0.5},
+         "tip_y_range_mm": 15.0, "settle_s": 0.8}
+    run = tmp_path / "rep" / "task1-parallel" / "seed-0"
+    run.mkdir(parents=True)
+    for f in ("overview.png", "path.png", "torques.png"):
+        (run / f).write_bytes(b"\x89PNG")
+    md = write_report([{"name": "task1-parallel", "metrics": m, "run_dir": run},
+                       {"name": "task1-hybrid", "metrics": m}], tmp_path / "rep").read_text()
+    assert ("Figures of `task1-parallel/seed-0`: [whole-run timeline](task1-parallel/seed-0/overview.png), "
+            "[tip path on the plate](task1-parallel/seed-0/path.png), "
+            "[joint torques against their limits](task1-parallel/seed-0/torques.png).") in md
+    assert md.count("Figures of `") == 1  # a case without its run folder links none
+
+
+def test_figure_format_reaches_the_runner_and_the_comparison(tmp_path, monkeypatch):
+    from compliant.app.cli import main
+    from compliant.tasks import compare, runner
+
+    seen = {}
+
+    class Res:
+        metrics = {"completed": True, "safety_events": []}
+
+    def fake_run(cfg, out, **kw):
+        seen["run"] = kw["figure_formats"]
+        return Res()
+
+    def fake_compare(out, **kw):
+        seen["compare"] = kw["figure_formats"]
+        raise SystemExit(0)
+    monkeypatch.setattr(runner, "run_experiment", fake_run)
+    monkeypatch.setattr(compare, "compare_all", fake_compare)
+    main(["run", "task1-parallel", "--quiet", "--figure-format", "svg", "--out", str(tmp_path / "r")])
+    with pytest.raises(SystemExit):
+        main(["compare", "--quiet", "--figure-format", "png,pdf", "--out", str(tmp_path / "c")])
+    assert seen == {"run": ("png", "svg"), "compare": ("png", "pdf")}

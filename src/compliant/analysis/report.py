@@ -432,6 +432,25 @@ def _seeds_paragraph(cases) -> str:
             "seed-to-seed change of either case is one another seed would not be expected to undo.")
 
 
+RUN_FIGURE_LINKS = (("overview", "whole-run timeline"), ("path", "tip path on the plate"),
+                    ("torques", "joint torques against their limits"), ("plate_angle", "robot 2's plate angle"))
+
+
+def _run_figures_md(case, out) -> list[str]:
+    """Links to the per-run figures of the case's first seed (`run_dir`, under the report's folder)."""
+    d = case.get("run_dir")
+    if d is None:
+        return []
+    d = Path(d)
+    try:
+        rel = d.relative_to(out)
+    except ValueError:
+        return []
+    links = [f"[{what}]({(rel / f'{stem}.png').as_posix()})" for stem, what in RUN_FIGURE_LINKS
+             if (d / f"{stem}.png").is_file()]
+    return [f"Figures of `{rel.as_posix()}`: " + ", ".join(links) + ".", ""] if links else []
+
+
 def _first_seed(members) -> str:
     """" (seed 0)": the seed the time plots show (a case's first), "" when the cases do not say."""
     seeds = {tuple(c.get("seed_list") or ())[:1] for c in members}
@@ -451,7 +470,8 @@ def write_report(cases: list[dict], out_dir, explanations: dict[str, str] | None
     `compute_metrics` plus the runner's fields), optional `seeds` (the
     metrics of each seed, in seed order: `metrics` is then replaced by their
     `aggregate`; `seed_list` the seed numbers, for the text), optional `log` (for the time plots; with several seeds the
-    first seed's) and optional `thesis` (defaults to `THESIS_RESULTS[name]`).
+    first seed's), optional `run_dir` (that seed's run folder, under `out_dir`: its own figures are linked)
+    and optional `thesis` (defaults to `THESIS_RESULTS[name]`).
     `explanations`: case or group key ("task1", "task2", "impedance") -> text. `formats`: the figures'
     ("png",) and a vector format ("svg", "pdf") written beside each PNG.
     """
@@ -510,6 +530,7 @@ def write_report(cases: list[dict], out_dir, explanations: dict[str, str] | None
             src = (c["thesis"] or {}).get("source")
             md += [f"### {c['name']}" + (f" (thesis: {src})" if src else " (no thesis result)"), ""]
             md += [f"- {s}" for s in case_sentences(c)] + ["", _explanation(c["name"], explanations), ""]
+            md += _run_figures_md(c, out)
     path = out / "report.md"
     path.write_text("\n".join(md).rstrip() + "\n")
     return path

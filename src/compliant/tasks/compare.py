@@ -141,7 +141,7 @@ def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds:
     n, k = len(cfgs), 0
     cases = []
     for name in names:
-        per_seed, log = [], None
+        per_seed, log, first = [], None, None
         for s in seeds_run:
             k += 1
             d = out / name / f"seed-{s}"
@@ -150,7 +150,9 @@ def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds:
             per_seed.append(res.metrics)
             if log is None:  # the report's time plots: the bounded view of the log, read in chunks
                 log = log_view(d / LOG_DIRNAME, settle_s=cfgs[(name, s)]["task.settle_s"])
-        cases.append({"name": name, "metrics": per_seed[0], "seeds": per_seed, "seed_list": seeds_run, "log": log})
+                first = d
+        cases.append({"name": name, "metrics": per_seed[0], "seeds": per_seed, "seed_list": seeds_run, "log": log,
+                      "run_dir": first})
     return Comparison(write_report(cases, out, EXPLANATIONS, formats=figure_formats), cases)
 
 
