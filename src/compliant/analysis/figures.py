@@ -229,6 +229,12 @@ def _table(ax, rows, loc="upper left"):
     """A small monospaced table in a corner of `ax` (rows of strings, the first the header)."""
     if len(rows) < 2:
         return None
+    # headroom above the data for the table: ~8.6 pt a line of x-small type over the axes' height
+    n = sum(r.count("\n") + 1 for r in rows)
+    h_pt = max(60.0, (ax.figure.get_size_inches()[1] / max(1, len(ax.figure.axes)) - 1.3) * 72.0)
+    frac = min(0.6, (n * 8.6 + 8.0) / h_pt)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, lo + (hi - lo) / (1.0 - frac))
     x, ha = (0.01, "left") if loc.endswith("left") else (0.99, "right")
     return ax.text(x, 0.98, "\n".join(rows), transform=ax.transAxes, ha=ha, va="top", family="monospace",
                    multialignment="left",
@@ -414,7 +420,8 @@ def draw_error_bars(metrics: Mapping, thesis: Mapping | None = None, title: str 
         ax.set_ylabel(f"mean absolute {'position' if unit == 'mm' else 'force'} error [{unit}]")
         ax.set_ylim(bottom=0.0)
         ax.grid(True, axis="y", alpha=0.3)
-    axes[0].legend(fontsize="small", loc="upper left")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize="small", ncol=3,
+               frameon=False)
     if title:
         fig.suptitle(title, fontsize="medium")
     return fig
