@@ -286,7 +286,18 @@ def test_run_labels_name_experiment_scheme_and_seed():
     follow = figure_info(load_config("task2-parallel-follow", seed=0), {}, None)
     assert follow.path_plane is None and "compliance.frame" in follow.path_skip and follow.thesis is None
     t1 = figure_info(load_config("task1-hybrid", seed=0), {}, None)
-    assert t1.plate_amplitude_deg is None  # the plate is held still in task 1
+    assert t1.plate_amplitude_deg is None and not t1.scenario  # the plate is held still in task 1
+    sc = figure_info(load_config("ur5-cylinder-line", seed=0), {}, None)
+    assert sc.scenario and sc.path_plane is None and "tangent plane" in sc.path_skip and sc.thesis is None
+
+
+def test_a_scenario_s_position_error_is_not_called_a_radius_error():
+    log = circle_log()
+    figs = figures.draw_run(log, 0.8, info=figures.RunInfo(label="ur5-cylinder-line (seed 0)", scenario=True,
+                                                            path_plane=None))
+    assert figs["position_error"].axes[0].get_ylabel() == "distance to the reference in the tangent plane [mm]"
+    assert figs["position_error"]._suptitle.get_text() == "ur5-cylinder-line (seed 0): position error on the path"
+    assert figs["overview"].axes[1].get_ylabel() == "speed along y of W [mm/s]"
 
 
 def test_the_report_links_each_case_s_own_run_figures(tmp_path):

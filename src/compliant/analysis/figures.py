@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -69,7 +69,8 @@ class RunInfo:
     ("task1 parallel (seed 0)"); `thesis` the thesis's result for its experiment and `thesis_note` why
     it is not like for like (a changed task); `metrics` the run's; `events` its safety events;
     `tau_max` robot 1's torque limits [N m]; `plate_amplitude_deg` robot 2's swing (task 2; None: no plate
-    figure); `path_plane`: None when the tip's path has no plane the log gives (`path_skip` says why)."""
+    figure); `path_plane`: None when the tip's path has no plane the log gives (`path_skip` says why);
+    `scenario`: a scenario's path (its position error is no radius error, its approach not along W y)."""
 
     label: str = "run"
     thesis: Mapping | None = None
@@ -80,7 +81,7 @@ class RunInfo:
     plate_amplitude_deg: float | None = None
     path_plane: str | None = "xz"
     path_skip: str = ""
-    extra: dict = field(default_factory=dict)
+    scenario: bool = False  # a scenario's path: e_pos is the distance to the reference, W y not its approach axis
 
 
 def parse_formats(text) -> tuple[str, ...]:
@@ -272,7 +273,8 @@ def _wrap(note, width=40):
 
 
 def draw_position_error(logs, settle_s: float | None = None, title: str | None = None, trip=None, *, label="run",
-                        thesis=None, metrics=None, thesis_note: str = "") -> Figure:
+                        thesis=None, metrics=None, thesis_note: str = "",
+                        ylabel: str = "radius error on the circle [mm]") -> Figure:
     """Radius error of the tip on the circle vs time [mm] (Figs 4.3, 4.8, 4.13); the thesis's max |e| as
     dashed lines at +-max (one run) and a table of max / mean |e| (this run, the thesis)."""
     fig, (ax,) = _new()
@@ -289,7 +291,7 @@ def draw_position_error(logs, settle_s: float | None = None, title: str | None =
                 ax.axhline(s * mx, color="k", linestyle="--", linewidth=0.8,
                            label=f"thesis max |e| = {mx:.2f} mm" if s == 1 else None)
     _table(ax, _stat_rows("position_error_mm", "mm", th, me, list(runs), _wrap(thesis_note)))
-    ax.set_ylabel("radius error on the circle [mm]")
+    ax.set_ylabel(ylabel)
     return _finish(fig, [ax], settle_s, title, trip, _trip_in_phase3(runs, trip))
 
 
@@ -500,13 +502,15 @@ def _whole_run(fig, axes, v, spans, title, trip, events, ncol=3):
     return fig
 
 
-def draw_overview(log, trip=None, title: str | None = None, *, label="run", events=()) -> Figure:
+def draw_overview(log, trip=None, title: str | None = None, *, label="run", events=(), approach_axis=True) -> Figure:
     """The whole-run timeline on its own clock, its phases shaded (identification, approach, contact
     switch, circle, done): force along y (measured, reference, true), the tip's speed along the approach
     axis (W y) against its reference, the tip's offset from where the run began (x, y, z) and the joint
     speeds; the phase changes dotted, safety events dashed, a trip red. Needs `t`, `phase`, `f_e`,
     `f_ref`, `f_true`, `p`; the speed panel is drawn where the log has `p` (the reference where it has
     `p_ref`: the approach reference is the logged one, differenced), the joint speeds where it has `qd_hat`.
+    `approach_axis=False` (a scenario, whose approach runs along its surface's normal): the speed along W y
+    is labelled as such only.
     """
     v = log_view(log)
     t = v.t
@@ -526,7 +530,7 @@ def draw_overview(log, trip=None, title: str | None = None, *, label="run", even
         ax.plot(t, v["v_y"], linewidth=1.0, color="C2", label=f"tip, over {SPEED_ROWS} cycles")
         if "v_ref_y" in v:
             ax.plot(t, v["v_ref_y"], "k--", linewidth=1.0, label="reference\n(the logged p_ref's)")
-        ax.set_ylabel("speed along y\n(approach axis) [mm/s]")
+        ax.set_ylabel("speed along y\n(approach axis) [mm/s]" if approach_axis else "speed along y of W [mm/s]")
     ax = next(a)
     for k, c in enumerate("xyz"):
         ax.plot(t, (v[f"p_{c}"] - v.first[f"p_{c}"]) * 1e3, linewidth=1.0, color=f"C{k + 3}", label=c)
@@ -698,7 +702,7 @@ def _run_figures(log, settle_s, trip, info: RunInfo):
     """(file stem, Figure) of one run's figures, drawn one at a time (each saved and dropped before the next)."""
     lab, ev = info.label, info.events
     thesis, note, mets = info.thesis, info.thesis_note, info.metrics
-    yield "overview", draw_overview(log, trip, label=lab, events=ev)
+    yield "overview", draw_overview(log, trip, label=lab, events=ev, approach_axis=not info.scenario)
     if info.tau_max is not None and any(s.startswith("tau_") for s in log.series):
         yield "torques", draw_torques(log, info.tau_max, trip, label=lab, events=ev)
     if info.plate_amplitude_deg is not None and "plate_phi" in log:
@@ -707,11 +711,13 @@ def _run_figures(log, settle_s, trip, info: RunInfo):
             yield "plate_angle", fig
     if not np.any(log.phase == PHASE_CIRCLE):
         return
-    yield "position_error", draw_position_error(log, settle_s, f"{lab}: radius error on the circle", trip, label=lab,
-                                               thesis=thesis, metrics=mets, thesis_note=note)
+    what = ("position error on the path", "distance to the reference in the tangent plane [mm]") if info.scenario \
+        else ("radius error on the circle", "radius error on the circle [mm]")
+    yield "position_error", draw_position_error(log, settle_s, f"{lab}: {what[0]}", trip, label=lab, thesis=thesis,
+                                               metrics=mets, thesis_note=note, ylabel=what[1])
     yield "force_y", draw_force(log, 1, settle_s, f"{lab}: contact force along y", trip, label=lab, thesis=thesis,
                                 metrics=mets, thesis_note=note)
-    yield "travel_y", draw_normal_travel(log, settle_s, f"{lab}: tip travel along y (the plate's normal)", trip,
+    yield "travel_y", draw_normal_travel(log, settle_s, f"{lab}: tip travel along y" + ("" if info.scenario else " (the plate's normal)"), trip,
                                          label=lab, thesis=thesis, thesis_note=note)
     yield "orientation_error", draw_orientation_error(log, settle_s, f"{lab}: orientation error", trip, label=lab)
     if info.path_plane is None:

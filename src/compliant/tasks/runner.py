@@ -600,7 +600,7 @@ def figure_info(cfg: dict, metrics: dict, robot1):
                    metrics=metrics, events=metrics.get("safety_events") or (),
                    tau_max=None if robot1 is None else np.asarray(robot1.limits.tau_max, dtype=float),
                    plate_amplitude_deg=float(cfg["robot2.amplitude_deg"]) if task2 else None,
-                   path_plane=None if skip else "xz", path_skip=skip)
+                   path_plane=None if skip else "xz", path_skip=skip, scenario=scenario)
 
 
 # The keys that define the task the thesis measured (not the controller): when a run changes one
