@@ -27,6 +27,7 @@ LAZY_IN_PACKAGE = {
     ("compliant.app.cli", "compliant.app.commands"),
     # matplotlib, only when a run's figures are drawn
     ("compliant.tasks.runner", "compliant.analysis.figures"),
+    ("compliant.tasks.runner", "compliant.analysis.report"),  # the thesis's values on the figures (imports them)
 }
 # Calls of `importlib.import_module` / `__import__` whose module name is not a string literal, by module:
 # the module-level dict whose string values are the names it imports (relative to its package), or None
