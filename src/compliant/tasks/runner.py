@@ -10,9 +10,11 @@
     cell.write(tau1, tau2); cell.step(during=lambda: log.append(row))   (the row beside the physics)
 
 The run directory gets `config.toml`, `log/` (Parquet parts), `metrics.json`,
-`identification.json` and the figures: the whole-run `overview.png` always, the
-phase-3 plots when the run reached the circle; a run that ended in a safety
-trip has them too, marked with the trip's time and reason.
+`identification.json` and the figures (`figure_info` names the run and gives the
+thesis's values): the whole-run timeline `overview.png`, `torques.png` and, in
+task 2, `plate_angle.png` always, the phase-3 plots and `path.png` when the run
+reached the circle; a run that ended in a safety trip has them too, marked with
+the trip's time and reason.
 
 A safety trip, during identification or the task alike, hands the command to
 the supervisor's safe state; the runner logs `SAFE_TAIL_S` more of it (rows
