@@ -36,10 +36,12 @@ def circle_log(nan_plate=False):
     tau = 0.5 * TAU_MAX * np.sin(t[:, None] + np.arange(6))
     plate = np.zeros((n, 3))
     plate[:, 0] = np.radians(3.5) * np.sin(2 * np.pi * t / 6.0)
-    if nan_plate:
+    f_e = f_true + 0.05
+    if nan_plate:  # as on hardware: neither the plate's pose nor the true contact force is measured
         plate[:] = np.nan
-    return {"t": t, "phase": phase, "p": p, "p_ref": p_ref, "e_pos": e, "e_f": f_true[:, 1] - f_ref[:, 1],
-            "f_e": f_true + 0.05, "f_true": f_true, "f_ref": f_ref, "euler": np.zeros((n, 3)),
+        f_true = np.full_like(f_true, np.nan)
+    return {"t": t, "phase": phase, "p": p, "p_ref": p_ref, "e_pos": e, "e_f": f_e[:, 1] - f_ref[:, 1],
+            "f_e": f_e, "f_true": f_true, "f_ref": f_ref, "euler": np.zeros((n, 3)),
             "euler_ref": np.zeros((n, 3)), "qd_hat": np.zeros((n, 6)), "tau": tau, "plate_euler": plate}
 
 
@@ -168,10 +170,12 @@ def test_joint_torques_against_their_limits_and_the_plate_angle(run_figs):
         figures.draw_torques(log, TAU_MAX[:5])
 
 
-def test_a_log_without_the_plate_angle_skips_its_figure_with_a_debug_line(caplog):
+def test_a_log_without_the_plate_angle_skips_its_figure_with_a_debug_line(caplog, tmp_path):
     log = circle_log(nan_plate=True)  # hardware: plate_euler not measured
     with caplog.at_level(logging.DEBUG, logger="compliant.analysis.figures"):
         figs = figures.draw_run(log, 0.8, info=info(log))
+        paths = figures.plot_run(log, tmp_path, 0.8, info=info(log))
+    assert "plate_angle.png" not in {p.name for p in paths} and len(paths) == 7
     assert "plate_angle" not in figs and "overview" in figs and "path" in figs
     assert "plate angle figure skipped" in caplog.text
     assert figures.draw_plate_angle(log, 3.5) is None
