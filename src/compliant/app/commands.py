@@ -77,7 +77,8 @@ def cmd_run(args) -> int:
         make_out_dir(out, overwrite)
         try:
             res = runner.run_experiment(cfg, out, progress=not args.quiet, plant=getattr(args, "plant", None), ft=getattr(args, "ft", None), faults=getattr(args, "fault", None) or [],
-                                        key_file=key_file, watch=view.start() if view else None)
+                                        key_file=key_file, watch=view.start() if view else None,
+                                        figure_formats=getattr(args, "figure_format", ("png",)))
         finally:
             streamed = view.close() if view else None
         results.append((name, res))
@@ -98,7 +99,8 @@ def cmd_compare(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"compare-{time.strftime('%Y%m%d-%H%M%S')}"
     seeds = getattr(args, "seeds", 3)
     check_compare_dir(out, compare.run_dirs(out, ALL, args.seed, seeds))
-    res = compare.compare_all(out, seed=args.seed, progress=not args.quiet, seeds=seeds)
+    res = compare.compare_all(out, seed=args.seed, progress=not args.quiet, seeds=seeds,
+                              figure_formats=getattr(args, "figure_format", ("png",)))
     print(res.summary())
     print(f"report: {res.report}")
     return 0 if all(m.get("completed") for c in res.cases for m in c["seeds"]) else 1
