@@ -63,6 +63,13 @@ class SpringToolModel:
         the order of rolling resistance of a ball transfer unit) stands in.
     gauge_fraction: height of the gauges as a fraction of the transducer
         height (0.5: mid-height).
+    body_mass_scale: the plant's tool body (everything beyond the gauges but
+        the plunger: 0.97 kg by default) relative to what the controller's tool
+        model leaves for it, mass and inertia about its centre of mass scaled
+        together (1: the model's). The F/T reading carries this body's inertial
+        force, which the controller does not compensate; the contact loop's
+        stability depends on it (docs/user-guide.md). Below 1 the plant's tool
+        is lighter than the controller's model by the difference.
     """
 
     plunger_mass_kg: float = 0.085
@@ -70,9 +77,10 @@ class SpringToolModel:
     damping_nspm: float = 15.0
     friction: tuple = (0.02, 0.005, 0.0001)
     gauge_fraction: float = 0.5
+    body_mass_scale: float = 1.0
 
     def __post_init__(self):
-        for name in ("plunger_mass_kg", "ball_radius_m", "damping_nspm"):
+        for name in ("plunger_mass_kg", "ball_radius_m", "damping_nspm", "body_mass_scale"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"SpringToolModel.{name} must be a finite number >= 0, got {v}")
@@ -123,6 +131,9 @@ def split_tool(tool: Tool, model: SpringToolModel) -> ToolParts:
     total = Body(tool.mass, np.asarray(tool.com_F, float), np.asarray(tool.inertia_com, float))
     known = [plunger] + ([flange] if flange is not None else [])
     body = subtract(total, *known, name=f"tool {tool.name!r} minus flange part and plunger")
+    if model.body_mass_scale != 1.0:
+        k = model.body_mass_scale
+        body = Body(k * body.mass, body.com, k * np.asarray(body.I, float))
     if flange is None:
         flange = Body(0.0, np.zeros(3), np.zeros((3, 3)))
     return ToolParts(flange, body, plunger, c_ball, np.array([0.0, 0.0, L0]))

@@ -209,6 +209,13 @@ SCHEMA = Schema(
         F("plant.mass_spread", "float", 0.05, "each plant link mass is the model's times a uniform factor in [1 - s, 1 + s] [est]", "", 0.0, 0.5),
         F("plant.com_shift_m", "float", 0.005, "each plant link's centre of mass moves this far in a random direction [est]", "m", 0.0, 0.05),
         F("plant.friction_scale", "float", 1.0, "plant friction relative to the controller's model", "", 0.0, 5.0),
+        F("plant.tool_damping_nspm", "float", 15.0, "viscous damping of the spring tool's plunger in its bushing, in parallel with "
+          "the spring: the measured force carries it, so the force loop's K_fP multiplies it into damping of the contact "
+          "axis (docs/user-guide.md, what keeps the contact loop stable) [est]", "N s/m", 0.0, 1000.0),
+        F("plant.tool_body_mass_scale", "float", 1.0, "mass and inertia of the spring tool's body beyond the F/T gauges "
+          "(0.97 kg: spring housing and the transducer's tool side, the plunger excluded) relative to the controller's "
+          "tool model; the F/T reading carries its inertial force, which slows the force loop's mode "
+          "(docs/user-guide.md, what keeps the contact loop stable) [est]", "", 0.01, 3.0),
         F("plant.friction_spread", "float", 0.2, "each plant joint's friction is further scaled by a uniform factor in [1 - s, 1 + s] [est]", "", 0.0, 0.9),
         # ---------------------------------------------------------------- safety
         F("safety.wrench_limit_n", "float", 150.0, "trip when |f| exceeds this", "N", 10.0, 2000.0),

@@ -33,6 +33,7 @@ from ..sim.cell import Cell
 from ..sim.config import CellConfig
 from ..sim.geometry import CellGeometry
 from ..sim.sensors import FTSensorConfig
+from ..sim.tool import SpringToolModel
 from . import identify, scenario_cell
 from .phases import APPROACH_AXIS, TaskPhases, force_profile
 
@@ -62,6 +63,7 @@ def cell_config(cfg: dict) -> CellConfig:
         hold_kp=cfg["robot2.kp"],
         hold_kd=cfg["robot2.kd"],
         geometry=geom,
+        tool=SpringToolModel(damping_nspm=cfg["plant.tool_damping_nspm"], body_mass_scale=cfg["plant.tool_body_mass_scale"]),
         ft=ft,
     )
     return scenario_cell.cell_config(cfg, base) if scenario_cell.is_scenario(cfg) else base
