@@ -36,7 +36,7 @@ class Plate:
 class Plant:
     def __init__(self, robot, q0, qd0=None, dt: float = 0.001, friction=None, balancer: bool = True,
                  plate: Plate | None = None, quantize: bool = True, wrench_noise_std: float = 0.0,
-                 wrench_quantum: float = 0.0, seed: int = 0):
+                 wrench_quantum: float = 0.0, seed: int = 0, sensed_mass: float = 0.0):
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -54,6 +54,10 @@ class Plant:
         self.rng = np.random.default_rng(seed)
         self.wrench_noise_std = wrench_noise_std
         self.wrench_quantum = wrench_quantum
+        # [test parameter] tool mass beyond the F/T gauges: the reading carries its inertial force
+        # m a_tip (a_tip: the tip's acceleration over the last physics step), as the cell's F/T sensor does
+        self.sensed_mass = float(sensed_mass)
+        self.a_tip = np.zeros(3)
         self.f_e = np.zeros(6)
         self.p_ball = None
         self.compression = 0.0
@@ -103,10 +107,17 @@ class Plant:
             if self.balancer is not None:
                 tau_net = tau_net - self.balancer(self.q)
             qdd = pin.aba(self.model, self.data, self.q, self.qd, tau_net)
+            if self.sensed_mass:
+                self.a_tip = self._tip_acceleration(qdd)
             self.qd = self.qd + self.dt * qdd
             self.q = self.q + self.dt * self.qd
             self.t += self.dt
         self._contact()
+
+    def _tip_acceleration(self, qdd) -> np.ndarray:
+        """Linear acceleration of the tip frame (W axes) for joint accelerations qdd at the current state."""
+        pin.forwardKinematics(self.model, self.data, self.q, self.qd, qdd)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, self.fid, LWA).linear.copy()
 
     def encoders(self) -> np.ndarray:
         if not self.quantize:
@@ -114,8 +125,10 @@ class Plant:
         return np.round(self.q / self.res) * self.res
 
     def wrench(self) -> np.ndarray:
-        """The compensated F/T reading: f_e at the ball (= the controller's tip), in W."""
+        """The compensated F/T reading: f_e at the ball (= the controller's tip), in W, plus the
+        inertial force of `sensed_mass` (gravity-compensated only, as the controller's F/T compensation)."""
         f = self.f_e.copy()
+        f[:3] += self.sensed_mass * self.a_tip
         if self.wrench_noise_std > 0:
             f += self.rng.normal(0.0, self.wrench_noise_std, 6)
         if self.wrench_quantum > 0:

@@ -214,6 +214,67 @@ def test_thesis_force_gains_are_unstable_on_this_plant_and_the_supervisor_stops_
     assert np.abs(log["qd"][t > sup.trip_event.t + 0.5]).max() < 0.05
 
 
+M_SENSED = 0.97  # kg, the cell's tool beyond the F/T gauges (spring housing, transducer tool side) [est]
+
+
+def _table_4_2_in_contact(sensed_mass, wrench_filter, t_end, wrench_limit=40.0):
+    """The set-up of the test above, the F/T reading carrying `sensed_mass`'s inertial force; (t, f_meas_y - 30, sup)."""
+    cr, pr, fric, comp = perfect_pair()
+    q0, X0 = contact_pose_q(pr, P_TOUCH, Q_NEAR)
+    plate_p = P_TOUCH - [0, 0.216 - spring_length(30.0), 0]
+    plant = Plant(pr, q0, friction=fric, plate=Plate(plate_p, [0, -1, 0]), sensed_mass=sensed_mass)
+    ctrl = ParallelControl(cr, TABLE_4_2, compensation=comp)
+    r = Reference(p=plate_p, R=X0[:3, :3], f_d=[0, 30, 0, 0, 0, 0])
+    ctrl.seed(Measurement(0.0, q0, np.zeros(6), plant.f_e), r)
+    sup = SafetySupervisor(cr, SafetyLimits(wrench_limit_n=wrench_limit))
+    seen = []
+
+    def record(m, r_, tau):
+        seen.append(m.f_e[1])
+        return tau
+
+    log = run_loop(plant, ctrl, lambda t, m: r, t_end, KalmanVelocity.for_robot(cr), wrench_filter, supervisor=sup,
+                   contact_normal=np.array([0, 1.0, 0]), on_cycle=record)
+    return log["t"], np.array(seen) - 30.0, sup, axis_inertia(cr, q0, [0, 1, 0])
+
+
+def test_the_tools_inertia_in_the_ft_reading_slows_the_force_loop_as_the_tuning_aid_predicts():
+    """What moves Table 4.2's contact mode in the cell (docs/user-guide.md, what keeps the contact loop stable).
+
+    The F/T reading carries the inertial force of the tool beyond the gauges; K_fP multiplies it into
+    apparent inertia (7 kg -> ~16 kg), the mode drops from 13.4 Hz to ~9 Hz, where the 250 Hz loop
+    loses far less damping. Through the 30 Hz wrench filter it is then nearly neutral (the aid: pole
+    radius 1.006 per period against 1.025 without the tool's inertia). Still not stable on this plant:
+    what damps it the rest of the way in the cell is not modelled here (the user guide says so).
+    """
+    t, f, sup, lam_arm = _table_4_2_in_contact(M_SENSED, KalmanWrench.for_cutoff(0.004, 30.0), 3.0)
+    pred = contact_axis(7, 20, 1000, 9, 13, 4, K_SPRING, warn=False, sensed_mass=M_SENSED, arm_inertia=lam_arm,
+                        wrench_cutoff_hz=30.0)
+    bare = contact_axis(7, 20, 1000, 9, 13, 4, K_SPRING, warn=False)
+    assert bare.pole_radius > 1.02 and 1.0 < pred.pole_radius < 1.01
+    assert not sup.tripped
+    seg = f[t > 1.0]
+    spec = np.abs(np.fft.rfft((seg - seg.mean()) * np.hanning(seg.size)))
+    w_peak = 2 * np.pi * np.fft.rfftfreq(seg.size, 0.004)[np.argmax(spec)]
+    assert w_peak == pytest.approx(pred.wd_sampled, rel=0.05)  # ~9.1 Hz
+    assert abs(w_peak - bare.wd_sampled) > 0.25 * bare.wd_sampled  # not the bare loop's 13.4 Hz
+    # still growing, slower than the aid's ln(radius) / T = 1.5 /s (the aid is pessimistic here: 0.64 /s
+    # measured) and far slower than the bare loop's 6.1 /s
+    early, late = np.abs(f[(t > 0.5) & (t < 1.0)]).max(), np.abs(f[(t > 2.5) & (t < 3.0)]).max()
+    rate = np.log(late / early) / 2.0
+    assert 0.0 < rate < np.log(pred.pole_radius) / 0.004 < 0.3 * np.log(bare.pole_radius) / 0.004
+
+
+def test_without_the_wrench_filter_the_tools_inertia_rings_at_the_nyquist_rate_and_trips():
+    """The same acceleration feedback read unfiltered: the aid's loop rings at 125 Hz, growing 22 % a period."""
+    t, f, sup, lam_arm = _table_4_2_in_contact(M_SENSED, None, 1.0)
+    pred = contact_axis(7, 20, 1000, 9, 13, 4, K_SPRING, warn=False, sensed_mass=M_SENSED, arm_inertia=lam_arm)
+    assert pred.pole_radius > 1.15 and pred.wd_sampled == pytest.approx(np.pi / 0.004, rel=0.01)
+    assert sup.tripped and sup.trip_event.reason is TripReason.WRENCH and sup.trip_event.t < 0.5
+    k = int(np.argmax(np.abs(f) > 5.0))  # the last periods before the trip alternate in sign
+    assert np.all(np.sign(f[k - 6:k]) * np.sign(f[k - 7:k - 1]) < 0)
+
+
 def test_hybrid_in_a_rotated_compliance_frame():
     """The plate faces 25 deg away from y_W; C is rotated with it: force along y_C, motion along x_C."""
     cr, pr = rx160(), rx160()

@@ -89,6 +89,30 @@ def test_contact_axis_agrees_with_routh_and_warns():
         contact_axis(7, 20, 1000, 9, 13, 4, 5500)  # Table 4.2 on the tool spring
 
 
+def test_contact_axis_with_the_sensed_tool_inertia_and_the_wrench_filter():
+    bare = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False)
+    # the second formulation (5 states) without tool inertia and an all-pass filter is the first one
+    same = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False, wrench_cutoff_hz=1e9)
+    assert same.pole_radius == pytest.approx(bare.pole_radius, abs=1e-9)
+    assert same.wd_sampled == pytest.approx(bare.wd_sampled, rel=1e-9)
+    assert (same.wn, same.zeta) == pytest.approx((bare.wn, bare.zeta))
+    # continuous: the tool's inertia through K_fP and h_hat's J^T f_e adds kfp m - Lambda m / Lambda_arm of inertia
+    m, lam_arm = 0.97, 26.4
+    a = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False, sensed_mass=m, arm_inertia=lam_arm, wrench_cutoff_hz=30.0)
+    lam_e = 7 + 9 * m - 7 * m / lam_arm
+    r = np.roots([lam_e, 20 + 4 + 13 * m, 1000 + 9 * 5500, 13 * 5500])
+    dom = max((x for x in r if abs(x.imag) > 1e-9), key=lambda x: x.real)
+    assert a.wn == pytest.approx(abs(dom))
+    # sampled: slower (9.1 Hz against 13.4 Hz) and closer to neutral, still unstable; unfiltered it rings at Nyquist
+    assert 1.0 < a.pole_radius < bare.pole_radius and a.wd_sampled < 0.7 * bare.wd_sampled
+    raw = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False, sensed_mass=m, arm_inertia=lam_arm)
+    assert raw.pole_radius > 1.15 and raw.wd_sampled == pytest.approx(math.pi / 0.004)
+    for bad in (dict(sensed_mass=m), dict(sensed_mass=m, arm_inertia=0.0), dict(sensed_mass=-1.0, arm_inertia=lam_arm),
+                dict(wrench_cutoff_hz=0.0), dict(wrench_cutoff_hz=30.0, delay_steps=1)):
+        with pytest.raises(ConfigError):
+            contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False, **bad)
+
+
 def test_axis_inertia_is_the_task_inertia_diagonal_along_the_axis():
     r = rx160()
     q = np.array([1.2, 0.2, 1.9, -0.6, -0.7, -1.1])

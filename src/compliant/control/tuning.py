@@ -173,15 +173,30 @@ def axis_inertia(robot, q, axis_W, frame: str = "tip") -> float:
 
 
 def contact_axis(Lambda: float, B: float, K: float, kfp: float, kfi: float, kfd: float, k_env: float,
-                 period_s: float = 0.004, delay_steps: int = 0, name: str = "contact", warn: bool = True) -> AxisTuning:
+                 period_s: float = 0.004, delay_steps: int = 0, name: str = "contact", warn: bool = True,
+                 sensed_mass: float = 0.0, arm_inertia: float | None = None,
+                 wrench_cutoff_hz: float | None = None) -> AxisTuning:
     """The force-controlled axis in contact with a spring k_env [N/m] (parallel eq. 3.12; hybrid with K=B=0).
 
     Continuous: ``Lambda s^3 + (B + kfd) s^2 + (K + kfp k) s + kfi k``; w_n and zeta
     are those of the dominant (slowest-decaying) complex pair. Sampled: ZOH on
     the acceleration, integral by the rectangle rule as the controllers do.
+
+    The F/T reading, optionally (`_sensed_loop`): `sensed_mass` [kg] of tool
+    beyond the gauges whose inertial force the reading carries (the F/T
+    compensation removes its weight only), the arm's task inertia along the
+    axis `arm_inertia` [kg] (h_hat's J^T f_e acts on it; hybrid: = Lambda),
+    and the first-order wrench filter `wrench_cutoff_hz` the controller reads
+    through (None: none). Then the continuous figures are those of
+    ``(Lambda + kfp m - Lambda m / Lambda_arm) s^3 + (B + kfd + kfi m) s^2 + ...``
+    (the filter left out), and the sampled loop is computed with
+    delay_steps = 0 only.
     """
     if not (Lambda > 0 and k_env > 0) or min(B, K, kfp, kfi, kfd) < 0:
         raise ConfigError("contact_axis needs Lambda > 0, k_env > 0 and B, K, kfp, kfi, kfd >= 0")
+    if sensed_mass or wrench_cutoff_hz is not None:
+        return _sensed_loop(Lambda, B, K, kfp, kfi, kfd, k_env, float(period_s), delay_steps, name, warn,
+                            float(sensed_mass), arm_inertia, wrench_cutoff_hz)
     T = float(period_s)
     Ks, Bs, Is = (K + kfp * k_env) / Lambda, (B + kfd) / Lambda, kfi * k_env / Lambda
     roots = np.roots([1.0, Bs, Ks, Is])
@@ -207,6 +222,10 @@ def contact_axis(Lambda: float, B: float, K: float, kfp: float, kfi: float, kfd:
         A[3, :3] = -Kvec
         for j in range(4, n):
             A[j, j - 1] = 1.0
+    return _contact_result(A, T, wn, zeta, k_env, name, warn)
+
+
+def _contact_result(A, T, wn, zeta, k_env, name, warn) -> AxisTuning:
     r, zs, wd = _dominant(A, T)
     stable = r < 1.0
     if not stable:
@@ -218,3 +237,45 @@ def contact_axis(Lambda: float, B: float, K: float, kfp: float, kfi: float, kfd:
     out = AxisTuning(name, float(wn), float(zeta), float(wn * T), zs, r, stable, msg, wd)
     _warn([out], warn)
     return out
+
+
+def _dominant_pair(c3, c2, c1, c0):
+    roots = np.roots([c3, c2, c1, c0])
+    cplx = [r for r in roots if abs(r.imag) > 1e-9]
+    dom = max(cplx or list(roots), key=lambda r: r.real)
+    wn = abs(dom)
+    return wn, (-dom.real / wn if wn > 0 else 1.0)
+
+
+def _sensed_loop(Lambda, B, K, kfp, kfi, kfd, k_env, T, delay_steps, name, warn, m, arm_inertia, fc) -> AxisTuning:
+    """`contact_axis` with the tool's inertia in the F/T reading and a first-order wrench filter.
+
+    Per period (ZOH acceleration a_k held over [k, k+1]): the reading at sample k is
+    ``f_m = k_env x_k + m a_{k-1}`` (the tool's acceleration just before the sample), the
+    filter ``f_k = f_{k-1} + alpha (f_m - f_{k-1})``, ``alpha = 1 - exp(-2 pi f_c T)``
+    (`KalmanWrench`), the integral ``i_k = i_{k-1} + T f_k``, the law
+    ``w_k = -((B + kfd) v_k + K x_k + kfp f_k + kfi i_k) / Lambda`` and h_hat's
+    ``J^T f_e`` against the spring's true force: ``a_k = w_k + (f_k - k_env x_k) / Lambda_arm``.
+    State (x, v, i_{k-1}, a_{k-1}, f_{k-1}). The plunger's own mass and the sensor's
+    noise are left out.
+    """
+    if delay_steps:
+        raise ConfigError(f"contact_axis with sensed_mass or wrench_cutoff_hz takes delay_steps = 0, got {delay_steps}")
+    if not (np.isfinite(m) and m >= 0):
+        raise ConfigError(f"contact_axis: sensed_mass must be >= 0 kg, got {m}")
+    if m > 0 and not (arm_inertia is not None and np.isfinite(arm_inertia) and arm_inertia > 0):
+        raise ConfigError(f"contact_axis: sensed_mass > 0 needs arm_inertia > 0 kg (the arm's task inertia along the "
+                          f"axis, `axis_inertia`), got {arm_inertia}")
+    if fc is not None and not (np.isfinite(fc) and fc > 0):
+        raise ConfigError(f"contact_axis: wrench_cutoff_hz must be > 0 Hz or None, got {fc}")
+    inv_arm = 0.0 if arm_inertia is None else 1.0 / float(arm_inertia)
+    alpha = 1.0 if fc is None else 1.0 - math.exp(-2.0 * math.pi * float(fc) * T)
+    e = np.eye(5)
+    x, v, i, a_prev, f_prev = e
+    f_m = k_env * x + m * a_prev
+    f = (1.0 - alpha) * f_prev + alpha * f_m
+    i_new = i + T * f
+    a = -((B + kfd) * v + K * x + kfp * f + kfi * i_new) / Lambda + (f - k_env * x) * inv_arm
+    A = np.array([x + T * v + T * T / 2 * a, v + T * a, i_new, a, f])
+    wn, zeta = _dominant_pair(Lambda + kfp * m - Lambda * m * inv_arm, B + kfd + kfi * m, K + kfp * k_env, kfi * k_env)
+    return _contact_result(A, T, wn, zeta, k_env, name, warn)
