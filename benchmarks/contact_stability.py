@@ -12,11 +12,15 @@ end of phases 2-3):
 - hp_rms: RMS [N] of the true contact force along y after a 4th-order 5 Hz
   Butterworth high-pass (zero phase), i.e. everything but the slow force
   changes of the ramp and the circle;
-- f_peak: the frequency [Hz] of the largest peak of its spectrum in 5-50 Hz
+- peak: the frequency [Hz] of the largest peak of its spectrum above 5 Hz
   (the tuning aid puts Table 4.2's sampled loop on the 5.5 kN/m spring at
   84 rad/s = 13.4 Hz);
-- growth: hp_rms of the last 0.5 s over that of the first 0.5 s;
-- the supervisor's trip (reason) and whether the task completed.
+- worst 0.5 s: the largest hp_rms over any 0.5 s of the contact (a mode that
+  oscillates over part of the circle only shows here);
+- the same RMS and peak of the measured force the control law uses (the log's
+  f_e, after the wrench filter), where a mode the arm's inertia hides from the
+  contact (the 125 Hz one without the filter) shows;
+- contact lost [s] (the metrics' total) and the supervisor's trip.
 
 Tables in docs/user-guide.md ("What keeps the contact loop stable") come from
 this script; it prints Markdown rows.
@@ -36,6 +40,9 @@ from scipy.signal import butter, sosfiltfilt
 from compliant.analysis.log import PHASE_CIRCLE, PHASE_SWITCH, read_log
 
 SHORT = ("identification.enabled=false", "circle.peak_speed_mps=0.1")
+# the plant's damping and disturbances and the controller's model errors, all off (the test plant's conditions)
+ALL_OFF = ("plant.perturb=false", "plant.friction_scale=0", "compensation.friction=false", "plant.tool_damping_nspm=0",
+           "sensor.noise_counts=0")
 # one element of the loop switched off per case (the `--set`s added to SHORT)
 CASES = {
     "as built": (),
@@ -47,6 +54,10 @@ CASES = {
     "wrench filter off": ("estimation.wrench=none",),
     "exact plant (no mass / friction perturbation)": ("plant.perturb=false",),
     "exact plant, friction compensated 100 %": ("plant.perturb=false", "compensation.friction_fraction=1.0"),
+    "plate fixed to the world (no pad, no robot 2)": ("experiment.cell=scenario", "robot2.arm=none", "plate.incline_deg=0"),
+    "all of the above at once (wrench filter on)": ALL_OFF,
+    "all of the above and the wrench filter": (*ALL_OFF, "estimation.wrench=none"),
+    "tool's inertia in the F/T reading (body x 0.01)": ("plant.tool_body_mass_scale=0.01",),
 }
 
 
@@ -76,9 +87,10 @@ def measure(run_dir: Path) -> dict:
     t, phase = log["t"], log["phase"]
     contact = np.flatnonzero((phase == PHASE_SWITCH) | (phase == PHASE_CIRCLE))
     trips = [f"{e['reason']} at {e['t']:.2f} s" for e in m.get("safety_events") or [] if e.get("trip")]
-    out = {"completed": bool(m.get("completed")), "trips": trips, "torque_saturations": int(m.get("torque_saturations", 0))}
+    out = {"completed": bool(m.get("completed")), "trips": trips, "torque_saturations": int(m.get("torque_saturations", 0)),
+           "contact_lost_s": float(m.get("contact_lost_s") or 0.0)}
     nan = float("nan")
-    out.update(hp_rms_n=nan, hp_rms_meas_n=nan, f_peak_hz=nan, f_peak_meas_hz=nan, growth=nan, contact_s=0.0)
+    out.update(hp_rms_n=nan, hp_rms_worst_n=nan, hp_rms_meas_n=nan, f_peak_hz=nan, f_peak_meas_hz=nan, growth=nan, contact_s=0.0)
     if contact.size < 100:
         return out
     T = float(np.median(np.diff(t)))
@@ -93,18 +105,19 @@ def measure(run_dir: Path) -> dict:
         out[f"f_peak{key}_hz"] = float(fr[band][np.argmax(spec[band])])
         if not key and x.size >= 2 * n_half:
             out["growth"] = _rms(x[-n_half:]) / max(_rms(x[:n_half]), 1e-12)
+            out["hp_rms_worst_n"] = max(_rms(x[j:j + n_half]) for j in range(0, x.size - n_half + 1, n_half // 5))
     out["contact_s"] = float(t[contact[-1]] - t[contact[0]])
     return out
 
 
 def row(name: str, scheme: str, seed: int, r: dict) -> str:
     trip = ", ".join(r["trips"]) or "none"
-    return (f"| {scheme} | {name} | {seed} | {r['hp_rms_n']:.3f} | {r['f_peak_hz']:.1f} | {r['hp_rms_meas_n']:.3f} | "
-            f"{r['f_peak_meas_hz']:.1f} | {r['growth']:.2f} | {r['torque_saturations']} | {trip} | {'yes' if r['completed'] else 'no'} |")
+    return (f"| {scheme} | {name} | {seed} | {r['hp_rms_n']:.2f} | {r['hp_rms_worst_n']:.2f} | {r['f_peak_hz']:.1f} | "
+            f"{r['hp_rms_meas_n']:.2f} | {r['f_peak_meas_hz']:.1f} | {r['contact_lost_s']:.2f} | {trip} |")
 
 
-HEADER = ("| scheme | switched off | seed | true force: hp RMS [N] | peak [Hz] | measured force: hp RMS [N] | peak [Hz] | "
-          "growth | torque saturations | trip | completed |\n|---|---|---|---|---|---|---|---|---|---|---|")
+HEADER = ("| scheme | switched off | seed | true force: hp RMS [N] | worst 0.5 s [N] | peak [Hz] | "
+          "measured force: hp RMS [N] | peak [Hz] | contact lost [s] | trip |\n|---|---|---|---|---|---|---|---|---|---|")
 
 
 def main(argv=None) -> list:
