@@ -8,6 +8,9 @@ loops are unstable at 250 Hz (the tuning aid says so and
 `test_thesis_force_gains_are_unstable_on_this_plant` shows it), so the
 contact axis uses K_fP = 1 and the damping the tuning aid asks for
 (zeta ~ 0.3-0.5 in contact, checked in `test_retuned_contact_gains_are_stable`).
+The cell's F/T reading also carries the inertial force of the tool beyond the
+gauges, which moves that mode to ~9 Hz (`Plant(sensed_mass=...)`, the tests
+after the unstable one).
 """
 
 import numpy as np
