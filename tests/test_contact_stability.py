@@ -4,7 +4,8 @@ On the perfect-model test plant the thesis's parallel force gains are unstable a
 tool spring (tests/test_control_closed_loop.py). In the cell they are not, because the F/T reading
 carries the inertial force of the tool beyond the gauges (0.97 kg, an estimate): the shortened
 task-1 run with that body made 100 times lighter oscillates near the bare loop's 13.4 Hz, with the
-estimate it does not.
+estimate it does not. Table 4.1's hybrid axis holds on that inertia or on the joint friction the 70 %
+compensation leaves: without the first it is quiet (seed 0), without both it oscillates near 7 Hz.
 """
 
 import numpy as np
@@ -34,8 +35,11 @@ def contact_oscillation(run_dir):
 def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("stability")
     out = {}
-    for name, extra in (("as built", []), ("light tool", ["plant.tool_body_mass_scale=0.01"])):
-        res = run_experiment(load_config("task1-parallel", overrides=SHORT + extra, seed=0), base / name.replace(" ", "-"),
+    light, no_friction = ["plant.tool_body_mass_scale=0.01"], ["plant.friction_scale=0", "compensation.friction=false"]
+    for name, case, extra in (("as built", "task1-parallel", []), ("light tool", "task1-parallel", light),
+                              ("hybrid light tool", "task1-hybrid", light),
+                              ("hybrid light tool no friction", "task1-hybrid", light + no_friction)):
+        res = run_experiment(load_config(case, overrides=SHORT + extra, seed=0), base / name.replace(" ", "-"),
                              progress=False)
         out[name] = (res.metrics, contact_oscillation(base / name.replace(" ", "-")))
     return out
@@ -54,3 +58,13 @@ def test_without_the_tools_inertia_the_contact_axis_oscillates_at_the_bare_loops
     assert m["contact_lost_s"] > 0.0
     assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.12)  # 12.4 Hz against the aid's 13.4 Hz
     assert f_peak > 1.3 * runs["as built"][1][1]  # the estimate's mode is slower (8.0 Hz)
+
+
+def test_hybrid_holds_on_the_joint_friction_without_the_tools_inertia_and_not_without_both(runs):
+    m, (rms, _) = runs["hybrid light tool"]
+    assert m["completed"] and not m["safety_events"] and rms < 4.0  # measured 1.92 N
+    m, (rms, f_peak) = runs["hybrid light tool no friction"]
+    bare = contact_axis(29.0, 0, 0, 14, 20.2, 6.2, 5500, warn=False)  # the arm's ~29 kg along y at the circle
+    assert not bare.stable
+    assert rms > 10.0  # measured 16.9 N at 7.1 Hz
+    assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.2)  # the aid: 8.2 Hz
