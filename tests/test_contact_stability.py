@@ -3,8 +3,8 @@
 On the perfect-model test plant the thesis's parallel force gains are unstable against the 5.5 kN/m
 tool spring (tests/test_control_closed_loop.py). In the cell they are not, because the F/T reading
 carries the inertial force of the tool beyond the gauges (0.97 kg, an estimate): the shortened
-task-1 run with that body made 100 times lighter oscillates near the bare loop's 13.4 Hz, with the
-estimate it does not. Table 4.1's hybrid axis holds on that inertia or on the joint friction the 70 %
+task-1 run with that body made 100 times lighter oscillates at the bare loop's mode (the aid with the
+cell's 30 Hz wrench filter: 12.4 Hz; 13.4 Hz unfiltered), with the estimate it does not. Table 4.1's hybrid axis holds on that inertia or on the joint friction the 70 %
 compensation leaves: without the first it is quiet (seed 0), without both it oscillates near 7 Hz.
 """
 
@@ -53,10 +53,10 @@ def test_the_thesis_parallel_gains_hold_the_contact_with_the_tools_inertia_in_th
 
 def test_without_the_tools_inertia_the_contact_axis_oscillates_at_the_bare_loops_rate(runs):
     m, (rms, f_peak) = runs["light tool"]
-    bare = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False)
+    bare = contact_axis(7, 20, 1000, 9, 13, 4, 5500, warn=False, wrench_cutoff_hz=30.0)  # read as the cell does
     assert rms > 10.0  # measured 21.6 N: a limit cycle that lifts the ball off the plate
     assert m["contact_lost_s"] > 0.0
-    assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.12)  # 12.4 Hz against the aid's 13.4 Hz
+    assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.05)  # 12.44 Hz against the aid's 12.41 Hz
     assert f_peak > 1.3 * runs["as built"][1][1]  # the estimate's mode is slower (8.0 Hz)
 
 
@@ -64,7 +64,8 @@ def test_hybrid_holds_on_the_joint_friction_without_the_tools_inertia_and_not_wi
     m, (rms, _) = runs["hybrid light tool"]
     assert m["completed"] and not m["safety_events"] and rms < 4.0  # measured 1.92 N
     m, (rms, f_peak) = runs["hybrid light tool no friction"]
-    bare = contact_axis(29.0, 0, 0, 14, 20.2, 6.2, 5500, warn=False)  # the arm's ~29 kg along y at the circle
+    # the arm's ~29 kg along y at the circle, the force read through the cell's 30 Hz wrench filter
+    bare = contact_axis(29.0, 0, 0, 14, 20.2, 6.2, 5500, warn=False, wrench_cutoff_hz=30.0)
     assert not bare.stable
     assert rms > 10.0  # measured 16.9 N at 7.1 Hz
-    assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.2)  # the aid: 8.2 Hz
+    assert 2 * np.pi * f_peak == pytest.approx(bare.wd_sampled, rel=0.12)  # the aid: 7.9 Hz (8.2 Hz unfiltered)
