@@ -17,6 +17,8 @@ RIGID = "rx160-rigid-line"
 @pytest.mark.parametrize("name, sets, message", [
     ("ur5-cylinder-line", ["robot1.tool_mass_kg=2"], "robot1.tool_mass_kg = 2.0 is read only with robot1.tool = 'rigid'"),
     ("ur5-cylinder-line", ["robot1.tool_length_m=0.25"], "robot1.tool_length_m = 0.25 is read only with robot1.tool = 'rigid'"),
+    (RIGID, ["plant.tool_body_mass_scale=0.5"], "plant.tool_body_mass_scale = 0.5 is read only with robot1.tool = 'spring-ball'"),
+    (RIGID, ["plant.tool_damping_nspm=0"], "plant.tool_damping_nspm = 0.0 is read only with robot1.tool = 'spring-ball'"),
     (RIGID, ["robot1.tool_length_m=0"], "robot1.tool_length_m = '0' is invalid; valid: a number in [0.05, 1] m"),
     (RIGID, ["robot1.tool_length_m=-0.2"], "robot1.tool_length_m = '-0.2' is invalid"),
     (RIGID, ["robot1.tool_mass_kg=0.5"], "robot1.tool_mass_kg = '0.5' is invalid; valid: a number in [1, 20] kg"),

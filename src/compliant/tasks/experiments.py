@@ -119,6 +119,7 @@ def check_consistency(cfg: dict) -> None:
 # the keys only a scenario cell reads (experiment.cell = "scenario"); the thesis cell lays itself out
 SCENARIO_SECTIONS = ("robot1.", "workpiece.", "path.", "gains.impedance.")
 RIGID_TOOL_KEYS = ("robot1.tool_length_m", "robot1.tool_mass_kg", "robot1.tool_tip_radius_m")  # robot1.tool = "rigid" only
+SPRING_TOOL_KEYS = ("plant.tool_damping_nspm", "plant.tool_body_mass_scale")  # robot1.tool = "spring-ball" only
 SCENARIO_KEYS_ROBOT2 = ("robot2.arm", "robot2.urdf", "robot2.base_link", "robot2.tip_link", "robot2.base_xyz_m", "robot2.base_rpy_deg",
                         "robot2.tool_length_m", "robot2.tool_mass_kg", "robot2.swing_axis", "robot2.motion",
                         "robot2.joint_path_deg", "robot2.pose_path")
@@ -167,8 +168,14 @@ def check_cell_keys(cfg: dict) -> None:
 
 
 def check_robot1_tool(cfg: dict) -> None:
-    """The rigid tool's keys go with robot1.tool = 'rigid'; its tip ball fits on it."""
-    if cfg["robot1.tool"] != "rigid":
+    """The rigid tool's keys go with robot1.tool = 'rigid', the spring tool's plant keys with the spring tool;
+    the rigid tool's tip ball fits on it."""
+    if cfg["robot1.tool"] == "rigid":
+        for key in SPRING_TOOL_KEYS:
+            if cfg[key] != SCHEMA.fields[key].default:
+                raise ConfigError(f"{key} = {cfg[key]!r} is read only with robot1.tool = 'spring-ball' (it is 'rigid', "
+                                  f"whose plant body is the model's); valid: robot1.tool = 'spring-ball', or leave {key} out")
+    else:
         for key in RIGID_TOOL_KEYS:
             if cfg[key] != SCHEMA.fields[key].default:
                 raise ConfigError(f"{key} = {cfg[key]!r} is read only with robot1.tool = 'rigid' (it is {cfg['robot1.tool']!r}, "
