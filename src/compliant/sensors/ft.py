@@ -22,8 +22,8 @@ the tool along -y_W; the sensor reads that push.
 f_e = -X f_c^(S). Inertial forces of the tool (its acceleration) are not
 compensated, as in the thesis; they are small at the tool's ~1.5 kg and the
 task speeds, but they shape the force loop: K_fP turns the acceleration of
-the tool beyond the gauges into inertia on the contact axis, which is what
-keeps Table 4.2's loop stable on the spring tool (docs/user-guide.md, "What
+the tool beyond the gauges into inertia on the contact axis, without which
+Table 4.2's loop is not stable on the spring tool (docs/user-guide.md, "What
 keeps the contact loop stable").
 """
 
