@@ -5,7 +5,7 @@ tool spring (tests/test_control_closed_loop.py). In the cell they are not, becau
 carries the inertial force of the tool beyond the gauges (0.97 kg, an estimate): the shortened
 task-1 run with that body made 100 times lighter oscillates at the bare loop's mode (the aid with the
 cell's 30 Hz wrench filter: 12.4 Hz; 13.4 Hz unfiltered), with the estimate it does not. Table 4.1's hybrid axis holds on that inertia or on the joint friction the 70 %
-compensation leaves: without the first it is quiet (seed 0), without both it oscillates near 7 Hz.
+compensation leaves (seed-dependent: tested only without both, where it oscillates near 7 Hz).
 """
 
 import numpy as np
@@ -37,7 +37,6 @@ def runs(tmp_path_factory):
     out = {}
     light, no_friction = ["plant.tool_body_mass_scale=0.01"], ["plant.friction_scale=0", "compensation.friction=false"]
     for name, case, extra in (("as built", "task1-parallel", []), ("light tool", "task1-parallel", light),
-                              ("hybrid light tool", "task1-hybrid", light),
                               ("hybrid light tool no friction", "task1-hybrid", light + no_friction)):
         res = run_experiment(load_config(case, overrides=SHORT + extra, seed=0), base / name.replace(" ", "-"),
                              progress=False)
@@ -60,9 +59,9 @@ def test_without_the_tools_inertia_the_contact_axis_oscillates_at_the_bare_loops
     assert f_peak > 1.3 * runs["as built"][1][1]  # the estimate's mode is slower (8.0 Hz)
 
 
-def test_hybrid_holds_on_the_joint_friction_without_the_tools_inertia_and_not_without_both(runs):
-    m, (rms, _) = runs["hybrid light tool"]
-    assert m["completed"] and not m["safety_events"] and rms < 4.0  # measured 1.92 N
+def test_hybrid_oscillates_without_both_the_tools_inertia_and_the_joint_friction(runs):
+    # (with the friction alone it held on seeds 0 and 1, 1.9 and 4.0 N, and rang on seed 2, 10.2 N: not a
+    # property to hold a test to; docs/user-guide.md has the table)
     m, (rms, f_peak) = runs["hybrid light tool no friction"]
     # the arm's ~29 kg along y at the circle, the force read through the cell's 30 Hz wrench filter
     bare = contact_axis(29.0, 0, 0, 14, 20.2, 6.2, 5500, warn=False, wrench_cutoff_hz=30.0)
