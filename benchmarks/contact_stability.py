@@ -14,7 +14,7 @@ end of phases 2-3):
   changes of the ramp and the circle;
 - peak: the frequency [Hz] of the largest peak of its spectrum above 5 Hz
   (the tuning aid puts Table 4.2's sampled loop on the 5.5 kN/m spring at
-  84 rad/s = 13.4 Hz);
+  12.4 Hz read through the cell's 30 Hz wrench filter, 13.4 Hz unfiltered);
 - worst 0.5 s: the largest hp_rms over any 0.5 s of the contact (a mode that
   oscillates over part of the circle only shows here);
 - the same RMS and peak of the measured force the control law uses (the log's

@@ -245,9 +245,9 @@ def test_the_tools_inertia_in_the_ft_reading_slows_the_force_loop_as_the_tuning_
     """What moves Table 4.2's contact mode in the cell (docs/user-guide.md, what keeps the contact loop stable).
 
     The F/T reading carries the inertial force of the tool beyond the gauges; K_fP multiplies it into
-    apparent inertia (7 kg -> ~16 kg), the mode drops from 13.4 Hz to ~9 Hz, where the 250 Hz loop
-    loses far less damping. Through the 30 Hz wrench filter it is then nearly neutral (the aid: pole
-    radius 1.006 per period against 1.025 without the tool's inertia). Still not stable on this plant:
+    apparent inertia (7 kg -> ~16 kg), the mode drops from 12.4 Hz to ~9 Hz (both read through the
+    30 Hz wrench filter; 13.4 Hz unfiltered), where the 250 Hz loop loses far less damping: nearly
+    neutral (the aid: pole radius 1.006 per period against 1.058 without the tool's inertia). Still not stable on this plant:
     what damps it the rest of the way in the cell is not modelled here (the user guide says so).
     """
     t, f, sup, lam_arm = _table_4_2_in_contact(M_SENSED, KalmanWrench.for_cutoff(0.004, 30.0), 3.0)
