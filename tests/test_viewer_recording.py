@@ -326,3 +326,27 @@ def test_a_viewer_that_cannot_start_is_one_line(capsys):
     with pytest.raises(recording.ConfigError, match="could not be started.*--save") as e:
         recording.spawn(Stream(), rr)
     assert "\n" not in str(e.value)
+
+
+def test_a_stream_that_fails_mid_run_does_not_stop_the_run(tmp_path, monkeypatch, capsys):
+    """The stream is a spectator: a failure in it (here the 5th frame's buffering) ends the stream with
+    one line, and the run finishes as without --view (completed, metrics and figures written)."""
+    monkeypatch.setattr(view_command, "has_display", lambda: False)
+    add, calls = recording.Recorder.add, []
+
+    def broken(self, row, data):
+        calls.append(row["t"])
+        if len(calls) == 5:
+            raise RuntimeError("the stream broke\nmid-run")
+        return add(self, row, data)
+
+    monkeypatch.setattr(recording.Recorder, "add", broken)
+    out = tmp_path / "run"
+    assert cli.main(["run", "task1-parallel", *SHORT, "--out", str(out), "--view", "--quiet"]) == 0
+    assert len(calls) == 5  # nothing more was tried after the failure
+    said = capsys.readouterr().out
+    assert "the stream stopped at t = 0.400 s (RuntimeError: the stream broke mid-run)" in said
+    import json
+    assert json.loads((out / "metrics.json").read_text())["completed"]
+    assert (out / "overview.png").is_file()
+    assert len(Replay.from_run(out).t) > 2000  # the whole log (9 s at 250 Hz)

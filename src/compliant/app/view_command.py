@@ -99,4 +99,6 @@ class _LazyView:
     def close(self) -> str:
         if self.view is not None:
             self.view.close()
+            if self.view.failed is not None:
+                return f"{self.view.failed}; the run's log is whole: compliant view {self.out}"
         return "streamed to the viewer" if self.sink == "spawn" else f"streamed to {self.sink} (no display; rerun {self.sink})"

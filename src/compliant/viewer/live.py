@@ -32,6 +32,9 @@ LIVE_FPS = 10.0  # frames per second of simulated time while a run streams
 class LiveView:
     """The runner's `watch(ex, t, phase, e_pos, e_f)` that streams to Rerun; never stops the run.
 
+    A failure of the stream (posing, buffering, sending, closing) ends the stream, not the run: it is
+    kept as one line in `failed` (None while it streams) and nothing more is sent.
+
     `sink`: a path (an .rrd file, written), "spawn" (the native viewer, started if not running) or a
     `rerun.RecordingStream` already connected. `fps`: frames per second of simulated time.
     """
@@ -55,24 +58,36 @@ class LiveView:
         self._k = -1
         self._sent = time.perf_counter()
         self.busy_s = 0.0  # wall time spent in the frames' work and sends (`bench.viewer`)
+        self.failed: str | None = None  # one line once the stream failed (it stops; the run does not)
 
     def __call__(self, ex, t, phase, e_pos, e_f) -> bool:
         self._k += 1
-        if self._k % self.every:
+        if self.failed is not None or self._k % self.every:
             return False
         t0 = time.perf_counter()
-        row = ex.log.last_row()
-        self.replay.apply_row(row)
-        self.recorder.add(row, self.replay.data)
-        if t0 - self._sent >= self.flush_s:
-            self.recorder.flush()
-            self._sent = t0
+        try:
+            row = ex.log.last_row()
+            self.replay.apply_row(row)
+            self.recorder.add(row, self.replay.data)
+            if t0 - self._sent >= self.flush_s:
+                self.recorder.flush()
+                self._sent = t0
+        except Exception as e:  # noqa: BLE001  (the stream is a spectator: it stops, the run goes on)
+            self.failed = f"the stream stopped at t = {float(t):.3f} s ({_one_line(e)})"
         self.busy_s += time.perf_counter() - t0
         return False
 
     def close(self) -> None:
-        """Send what is left and close the stream (the file is complete after this)."""
+        """Send what is left and close the stream (the file is complete after this); never raises."""
         t0 = time.perf_counter()
-        self.recorder.close()
-        self.rec.disconnect()
+        try:
+            if self.failed is None:
+                self.recorder.close()
+            self.rec.disconnect()
+        except Exception as e:  # noqa: BLE001  (after the run: its log and results are written already)
+            self.failed = self.failed or f"the stream failed at its close ({_one_line(e)})"
         self.busy_s += time.perf_counter() - t0
+
+
+def _one_line(e: BaseException) -> str:
+    return f"{type(e).__name__}: {e}".replace("\n", " ")[:200]
