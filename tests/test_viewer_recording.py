@@ -350,3 +350,28 @@ def test_a_stream_that_fails_mid_run_does_not_stop_the_run(tmp_path, monkeypatch
     assert json.loads((out / "metrics.json").read_text())["completed"]
     assert (out / "overview.png").is_file()
     assert len(Replay.from_run(out).t) > 2000  # the whole log (9 s at 250 Hz)
+
+
+def test_run_view_whose_viewer_cannot_start_leaves_the_folder_as_it_was(run_dir, tmp_path, monkeypatch, capsys):
+    """With a display, a viewer that cannot start is one line (status 2) before any folder is made or
+    emptied: an --overwrite's earlier run is still there, a new folder is not created."""
+    import shutil
+
+    from compliant.viewer import live
+
+    def cannot(rec, rr=None):
+        raise recording.ConfigError("the native viewer could not be started (test); write the recording "
+                                    "with --save FILE.rrd instead")
+
+    monkeypatch.setattr(view_command, "has_display", lambda: True)
+    monkeypatch.setattr(view_command, "spawn", cannot)
+    monkeypatch.setattr(live, "spawn", cannot)
+    old = tmp_path / "old"
+    shutil.copytree(run_dir, old)
+    before = sorted(p.name for p in old.iterdir())
+    for out, extra in ((old, ["--overwrite"]), (tmp_path / "new", [])):
+        assert cli.main(["run", "task1-parallel", *SHORT, "--out", str(out), "--view", "--quiet", *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "could not be started" in err
+    assert sorted(p.name for p in old.iterdir()) == before
+    assert not (tmp_path / "new").exists()

@@ -77,23 +77,33 @@ def live_view(args, cfgs, outs) -> list:
     """`run --view`: one LiveView per run (None without --view), checked before any run starts."""
     if not getattr(args, "view", False):
         return [None] * len(cfgs)
-    rerun_module()
+    rr = rerun_module()
     if getattr(args, "plant", None) is not None or getattr(args, "fault", None):
         raise ConfigError("--view streams a run of the in-process cell; valid: without --plant and --fault "
                           "(view a networked or faulted run afterwards: compliant view RUN)")
-    return [_LazyView(cfg, out) for cfg, out in zip(cfgs, outs)]
+    return [_LazyView(cfg, out, rr) for cfg, out in zip(cfgs, outs)]
 
 
 class _LazyView:
-    """A LiveView made when its run starts (its file goes into the run's folder, created by then)."""
+    """A LiveView made when its run starts (its file goes into the run's folder, created by then).
 
-    def __init__(self, cfg, out):
+    With a display the viewer is spawned here, before any run folder is made or emptied: a viewer
+    that cannot start is one line and leaves every folder as it was (an --overwrite's earlier run too).
+    """
+
+    def __init__(self, cfg, out, rr):
         self.cfg, self.out = cfg, Path(out)
-        self.sink = "spawn" if has_display() else self.out / VIEW_FILE
+        self._rec = None
+        if has_display():
+            self.sink = "spawn"
+            self._rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
+            spawn(self._rec, rr)
+        else:
+            self.sink = self.out / VIEW_FILE
         self.view = None
 
     def start(self):
-        self.view = LiveView(self.cfg, self.sink)
+        self.view = LiveView(self.cfg, self.sink if self._rec is None else self._rec)
         return self.view
 
     def close(self) -> str:
