@@ -189,3 +189,27 @@ def test_bench_section_reports_render_speed_beside_its_floor(monkeypatch):
     assert t["limit"] == 3.0 and t["relation"] == ">=" and t["value"] == sec["x_real_time"]
     assert "compliant render, 160x120 at 30 fps" in bench.format_report(res)
     assert "**compliant render** (160x120" in to_markdown(res)
+
+
+def test_a_failed_render_leaves_an_earlier_video_as_it_was(replay, tmp_path):
+    """The video goes to a hidden file beside `out`, renamed at the end: while it renders `out` is not
+    there (or is the earlier file), and a failure part-way leaves the earlier file and no partial one."""
+    from compliant.viewer import render
+
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"an earlier video")
+    seen = []
+
+    def progress(k, n):
+        seen.append(out.read_bytes())
+        if k == 3:
+            raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError, match="interrupted"):
+        render.render_video(replay, out, fps=10, t_from=5.0, t_to=6.0, size=(W, H), progress=progress)
+    assert seen == [b"an earlier video"] * 3
+    assert out.read_bytes() == b"an earlier video"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]  # no partial file left
+    s = render.render_video(replay, out, fps=10, t_from=5.0, t_to=6.0, size=(W, H))
+    assert s.frames == 11 and out.stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["v.mp4"]

@@ -364,15 +364,18 @@ def render_video(replay: Replay, out, fps: float = 30.0, camera: str = "cell", t
                  size: tuple[int, int] = (640, 480), progress=None, overlay: bool = True) -> RenderStats:
     """Encode the rows of [t_from, t_to] at `fps` into the H.264 file `out`; `progress(k, n)` after each frame.
 
-    Every input is checked before the file is opened; a failure while encoding removes the partial file.
+    Every input is checked before the file is opened. The video is written beside `out` (a hidden
+    ``.<name>.tmp.mp4``) and renamed to it once whole: a failed or interrupted render leaves no partial
+    `out`, and an earlier file of that name as it was.
     """
     ffmpeg = check_encoder()
     rows = replay.rows(t_from, t_to, fps)
     out = Path(out)
+    tmp = out.with_name(f".{out.name}.tmp.mp4")  # ffmpeg takes the container from the suffix
     w, h = size
     t0 = time.perf_counter()
     with FrameRenderer(replay, w, h, camera, overlay, rows=rows) as fr:
-        writer = open_writer(ffmpeg, out, (w, h), fps)
+        writer = open_writer(ffmpeg, tmp, (w, h), fps)
         done = False
         try:
             writer.send(None)
@@ -383,7 +386,9 @@ def render_video(replay: Replay, out, fps: float = 30.0, camera: str = "cell", t
             done = True
         finally:
             writer.close()
-            if not done:
-                out.unlink(missing_ok=True)
+            if done:
+                os.replace(tmp, out)
+            else:
+                tmp.unlink(missing_ok=True)
     wall = time.perf_counter() - t0
     return RenderStats(len(rows), len(rows) / float(fps), wall, out)
