@@ -159,14 +159,16 @@ def test_view_without_display_and_save_says_so(run_dir, monkeypatch, capsys):
     (["--save", "{d}/x.rrd", "--from", "50"], "outside the log's time range"),
     (["--save", "{d}/x.rrd", "--from", "4", "--to", "3"], "must be before"),
     (["--save", "{d}/x.rrd", "--fps", "0"], "invalid"),
+    (["--save", "{d}/log/x.rrd"], "inside the run's log folder"),  # {d} is the run's own folder here
 ])
 def test_view_bad_input_exits_2_and_writes_nothing(run_dir, tmp_path, capsys, args, says):
-    before = sorted(p.name for p in tmp_path.iterdir())
-    argv = ["view", str(run_dir)] + [a.format(d=tmp_path) for a in args]
+    d = run_dir if "{d}/log/" in args[1] else tmp_path
+    before = sorted(p.relative_to(d) for p in d.rglob("*"))
+    argv = ["view", str(run_dir)] + [a.format(d=d) for a in args]
     assert _main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert sorted(p.relative_to(d) for p in d.rglob("*")) == before
 
 
 def test_view_of_a_folder_without_a_log_says_so(tmp_path, capsys):

@@ -14,6 +14,7 @@ import sys
 import uuid
 from pathlib import Path
 
+from ..analysis.log import LOG_DIRNAME
 from ..errors import ConfigError
 from ..viewer.live import LiveView
 from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module, spawn
@@ -31,17 +32,19 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _check_save(save: str) -> Path:
+def _check_save(save: str, run_dir) -> Path:
     path = Path(save)
     if path.suffix != ".rrd":
         raise ConfigError(f"--save {save!r}: valid: a file name ending in .rrd (a Rerun recording)")
     check_out_file(path, "--save")
+    if path.absolute().parent.resolve() == (Path(run_dir) / LOG_DIRNAME).resolve():
+        raise ConfigError(f"--save {save!r} is inside the run's log folder; valid: a file outside {LOG_DIRNAME}/")
     return path
 
 
 def cmd_view(args) -> int:
     rr = rerun_module()
-    save = None if args.save is None else _check_save(args.save)
+    save = None if args.save is None else _check_save(args.save, args.run_dir)
     if save is None and not has_display():
         raise ConfigError("no display here for the viewer: write the recording with --save FILE.rrd, then open it "
                           "where there is one (rerun FILE.rrd) or serve it to a browser here "
