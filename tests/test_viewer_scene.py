@@ -119,3 +119,16 @@ def test_a_run_without_a_log_or_with_another_log_is_refused(task2_run, tmp_path)
         w.append({"t": 0.0, "phase": 0, "q": np.zeros(6)})
     with pytest.raises(ConfigError, match="not a log of this version.*'q2'"):
         Replay.from_run(d)
+
+
+def test_a_row_without_q2_shows_robot_2_at_its_home(replay):
+    """A log whose q2 is NaN (a plant that did not report robot 2) draws robot 2 where the cell starts
+    it, holding the work-piece at its grasp, not stretched out at zero angles."""
+    from compliant.tasks.setup import build_cell
+
+    home = build_cell(replay.cfg, int(replay.cfg["seed"])).home_q2
+    assert np.linalg.norm(home) > 0.1  # the home is not the zero pose the model's qpos0 holds
+    part, j = replay._row(len(replay.t) // 2)
+    row = {k: part[k][j] for k in ("q", "q2", "plate_p", "plate_euler", "f_e")}
+    replay.apply_row(dict(row, q2=np.full(replay.n2, np.nan), plate_p=np.full(3, np.nan)))
+    np.testing.assert_array_equal(replay.data.qpos[replay._q2], home)

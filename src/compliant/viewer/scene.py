@@ -12,7 +12,8 @@ same perturbed arms, scenario arms, tools, work-piece and layout), and each
 row's logged positions are applied to it:
 
 - robot 1's joints from `q` (the encoder angles the controller read), robot
-  2's from `q2` (when the cell has a robot 2 and the row's values are finite);
+  2's from `q2` (when the cell has a robot 2 and the row's values are finite;
+  a row without them, NaN, shows robot 2 at its home, as the cell starts);
 - the work-piece: `plate_p` / `plate_euler` is the plant's frame P (the
   `plate_front` site) at the row's time. A held piece hangs on robot 2's tool
   through six pad joints (three slides along, then three hinges about, the
@@ -73,7 +74,8 @@ def _pose(R, p) -> np.ndarray:
 class Replay:
     """The run's cell (`model`, `data`), its config `cfg`, the log's times `t`, a `label`; see the module doc."""
 
-    def __init__(self, run_dir, cfg: dict, model: mujoco.MjModel, log_dir: Path, n1: int, n2: int, spring_tool):
+    def __init__(self, run_dir, cfg: dict, model: mujoco.MjModel, log_dir: Path, n1: int, n2: int, spring_tool,
+                 home_q2=None):
         self.run_dir = Path(run_dir)
         self.cfg = cfg
         self.model = model
@@ -83,6 +85,7 @@ class Replay:
         self.label = (f"{cfg.get('experiment.name', '?')} ({cfg.get('experiment.scheme', '?')}, "
                       f"seed {cfg.get('seed', 0)})")
         self._tool = spring_tool  # robot 1's Tool when it has the spring (its length model), else None
+        self._home_q2 = home_q2  # robot 2's home [rad] (the cell's), for rows without q2
         if log_dir is not None:  # None: a run still going, its rows given to `apply_row` (`from_config`)
             self._check_schema()
             self._index_parts()
@@ -109,14 +112,14 @@ class Replay:
         cfg.setdefault("seed", 0)
         cell = build_cell(cfg, int(cfg["seed"]))
         tool = cell.robot1.tool if cell.robot1.tool is not None and cell.robot1.tool.spring else None
-        return cls(d, cfg, cell.model, log_dir, cell.n1, cell.n2, tool)
+        return cls(d, cfg, cell.model, log_dir, cell.n1, cell.n2, tool, home_q2=cell.home_q2)
 
     @classmethod
     def from_config(cls, cfg: dict, out_dir=None) -> Replay:
         """The cell of configuration `cfg` without a log (a run in progress): rows go to `apply_row`."""
         cell = build_cell(cfg, int(cfg.get("seed", 0)))
         tool = cell.robot1.tool if cell.robot1.tool is not None and cell.robot1.tool.spring else None
-        return cls(out_dir or ".", cfg, cell.model, None, cell.n1, cell.n2, tool)
+        return cls(out_dir or ".", cfg, cell.model, None, cell.n1, cell.n2, tool, home_q2=cell.home_q2)
 
     def _check_schema(self) -> None:
         cols = {c.name: c for c in read_schema(self.log_dir)}
@@ -164,6 +167,8 @@ class Replay:
             self._X_body_site = _pose(R.reshape(3, 3), m.site_pos[self._site_plate])
         mujoco.mj_resetData(m, self.data)
         self._qpos0 = self.data.qpos.copy()
+        if self._q2 is not None and self._home_q2 is not None:  # a row without q2: robot 2 at home
+            self._qpos0[self._q2] = self._home_q2
 
     # ------------------------------------------------------------------ rows
     @property
