@@ -159,14 +159,16 @@ def test_view_without_display_and_save_says_so(run_dir, monkeypatch, capsys):
     (["--save", "{d}/x.rrd", "--from", "50"], "outside the log's time range"),
     (["--save", "{d}/x.rrd", "--from", "4", "--to", "3"], "must be before"),
     (["--save", "{d}/x.rrd", "--fps", "0"], "invalid"),
+    (["--save", "{d}/log/x.rrd"], "inside the run's log folder"),  # {d} is the run's own folder here
 ])
 def test_view_bad_input_exits_2_and_writes_nothing(run_dir, tmp_path, capsys, args, says):
-    before = sorted(p.name for p in tmp_path.iterdir())
-    argv = ["view", str(run_dir)] + [a.format(d=tmp_path) for a in args]
+    d = run_dir if "{d}/log/" in args[1] else tmp_path
+    before = sorted(p.relative_to(d) for p in d.rglob("*"))
+    argv = ["view", str(run_dir)] + [a.format(d=d) for a in args]
     assert _main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert sorted(p.relative_to(d) for p in d.rglob("*")) == before
 
 
 def test_view_of_a_folder_without_a_log_says_so(tmp_path, capsys):
@@ -326,3 +328,52 @@ def test_a_viewer_that_cannot_start_is_one_line(capsys):
     with pytest.raises(recording.ConfigError, match="could not be started.*--save") as e:
         recording.spawn(Stream(), rr)
     assert "\n" not in str(e.value)
+
+
+def test_a_stream_that_fails_mid_run_does_not_stop_the_run(tmp_path, monkeypatch, capsys):
+    """The stream is a spectator: a failure in it (here the 5th frame's buffering) ends the stream with
+    one line, and the run finishes as without --view (completed, metrics and figures written)."""
+    monkeypatch.setattr(view_command, "has_display", lambda: False)
+    add, calls = recording.Recorder.add, []
+
+    def broken(self, row, data):
+        calls.append(row["t"])
+        if len(calls) == 5:
+            raise RuntimeError("the stream broke\nmid-run")
+        return add(self, row, data)
+
+    monkeypatch.setattr(recording.Recorder, "add", broken)
+    out = tmp_path / "run"
+    assert cli.main(["run", "task1-parallel", *SHORT, "--out", str(out), "--view", "--quiet"]) == 0
+    assert len(calls) == 5  # nothing more was tried after the failure
+    said = capsys.readouterr().out
+    assert "the stream stopped at t = 0.400 s (RuntimeError: the stream broke mid-run)" in said
+    import json
+    assert json.loads((out / "metrics.json").read_text())["completed"]
+    assert (out / "overview.png").is_file()
+    assert len(Replay.from_run(out).t) > 2000  # the whole log (9 s at 250 Hz)
+
+
+def test_run_view_whose_viewer_cannot_start_leaves_the_folder_as_it_was(run_dir, tmp_path, monkeypatch, capsys):
+    """With a display, a viewer that cannot start is one line (status 2) before any folder is made or
+    emptied: an --overwrite's earlier run is still there, a new folder is not created."""
+    import shutil
+
+    from compliant.viewer import live
+
+    def cannot(rec, rr=None):
+        raise recording.ConfigError("the native viewer could not be started (test); write the recording "
+                                    "with --save FILE.rrd instead")
+
+    monkeypatch.setattr(view_command, "has_display", lambda: True)
+    monkeypatch.setattr(view_command, "spawn", cannot)
+    monkeypatch.setattr(live, "spawn", cannot)
+    old = tmp_path / "old"
+    shutil.copytree(run_dir, old)
+    before = sorted(p.name for p in old.iterdir())
+    for out, extra in ((old, ["--overwrite"]), (tmp_path / "new", [])):
+        assert cli.main(["run", "task1-parallel", *SHORT, "--out", str(out), "--view", "--quiet", *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "could not be started" in err
+    assert sorted(p.name for p in old.iterdir()) == before
+    assert not (tmp_path / "new").exists()

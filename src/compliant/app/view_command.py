@@ -14,6 +14,7 @@ import sys
 import uuid
 from pathlib import Path
 
+from ..analysis.log import LOG_DIRNAME
 from ..errors import ConfigError
 from ..viewer.live import LiveView
 from ..viewer.recording import DEFAULT_FPS, record_replay, rerun_module, spawn
@@ -31,17 +32,19 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _check_save(save: str) -> Path:
+def _check_save(save: str, run_dir) -> Path:
     path = Path(save)
     if path.suffix != ".rrd":
         raise ConfigError(f"--save {save!r}: valid: a file name ending in .rrd (a Rerun recording)")
     check_out_file(path, "--save")
+    if path.absolute().parent.resolve() == (Path(run_dir) / LOG_DIRNAME).resolve():
+        raise ConfigError(f"--save {save!r} is inside the run's log folder; valid: a file outside {LOG_DIRNAME}/")
     return path
 
 
 def cmd_view(args) -> int:
     rr = rerun_module()
-    save = None if args.save is None else _check_save(args.save)
+    save = None if args.save is None else _check_save(args.save, args.run_dir)
     if save is None and not has_display():
         raise ConfigError("no display here for the viewer: write the recording with --save FILE.rrd, then open it "
                           "where there is one (rerun FILE.rrd) or serve it to a browser here "
@@ -77,26 +80,38 @@ def live_view(args, cfgs, outs) -> list:
     """`run --view`: one LiveView per run (None without --view), checked before any run starts."""
     if not getattr(args, "view", False):
         return [None] * len(cfgs)
-    rerun_module()
+    rr = rerun_module()
     if getattr(args, "plant", None) is not None or getattr(args, "fault", None):
         raise ConfigError("--view streams a run of the in-process cell; valid: without --plant and --fault "
                           "(view a networked or faulted run afterwards: compliant view RUN)")
-    return [_LazyView(cfg, out) for cfg, out in zip(cfgs, outs)]
+    return [_LazyView(cfg, out, rr) for cfg, out in zip(cfgs, outs)]
 
 
 class _LazyView:
-    """A LiveView made when its run starts (its file goes into the run's folder, created by then)."""
+    """A LiveView made when its run starts (its file goes into the run's folder, created by then).
 
-    def __init__(self, cfg, out):
+    With a display the viewer is spawned here, before any run folder is made or emptied: a viewer
+    that cannot start is one line and leaves every folder as it was (an --overwrite's earlier run too).
+    """
+
+    def __init__(self, cfg, out, rr):
         self.cfg, self.out = cfg, Path(out)
-        self.sink = "spawn" if has_display() else self.out / VIEW_FILE
+        self._rec = None
+        if has_display():
+            self.sink = "spawn"
+            self._rec = rr.RecordingStream("compliant", recording_id=str(uuid.uuid4()))
+            spawn(self._rec, rr)
+        else:
+            self.sink = self.out / VIEW_FILE
         self.view = None
 
     def start(self):
-        self.view = LiveView(self.cfg, self.sink)
+        self.view = LiveView(self.cfg, self.sink if self._rec is None else self._rec)
         return self.view
 
     def close(self) -> str:
         if self.view is not None:
             self.view.close()
+            if self.view.failed is not None:
+                return f"{self.view.failed}; the run's log is whole: compliant view {self.out}"
         return "streamed to the viewer" if self.sink == "spawn" else f"streamed to {self.sink} (no display; rerun {self.sink})"
