@@ -320,11 +320,24 @@ def test_view_with_a_display_streams_to_the_spawned_viewer(run_dir, tmp_path, mo
     assert len(_read(got)["/world/cell/r1/link1"]["times"]) == 11
 
 
-def test_a_viewer_that_cannot_start_is_one_line(capsys):
-    class Stream:
-        def spawn(self, default_blueprint=None):
-            raise RuntimeError("rerun executable not found\non PATH")
+def test_the_viewer_is_started_on_loopback_and_one_that_cannot_start_is_one_line(monkeypatch):
+    import rerun._spawn  # noqa: PLC0415
 
+    started, connected = [], []
+
+    class Stream:
+        def connect_grpc(self, url, default_blueprint=None):
+            connected.append(url)
+
+    monkeypatch.setattr(rerun._spawn, "_spawn_viewer", lambda **kw: started.append(kw))
+    recording.spawn(Stream(), rr, port=9999)
+    assert started == [{"port": 9999, "extra_args": ["--bind", "127.0.0.1"]}]  # never every interface
+    assert connected == ["rerun+http://127.0.0.1:9999/proxy"]
+
+    def cannot(**kw):
+        raise RuntimeError("rerun executable not found\non PATH")
+
+    monkeypatch.setattr(rerun._spawn, "_spawn_viewer", cannot)
     with pytest.raises(recording.ConfigError, match="could not be started.*--save") as e:
         recording.spawn(Stream(), rr)
     assert "\n" not in str(e.value)

@@ -90,11 +90,23 @@ def save(rec, path, rr) -> None:
     rec.save(path, default_blueprint=blueprint(rr))
 
 
-def spawn(rec, rr=None) -> None:
-    """Stream `rec` to the native viewer, started if it is not running; one line if it cannot start."""
+VIEWER_PORT = 9876  # Rerun's default: a viewer already listening there is reused
+
+
+def spawn(rec, rr=None, port: int = VIEWER_PORT) -> None:
+    """Stream `rec` to the native viewer, started if it is not running; one line if it cannot start.
+
+    The viewer is started listening on 127.0.0.1 only (`--bind`; Rerun's own `spawn` leaves it on
+    every interface), through Rerun's spawn helper so that its wait for the port and its reuse of a
+    running viewer stay Rerun's; then `rec` connects to it over loopback. The helper is private to
+    rerun-sdk (`rerun._spawn`): the `view` extra pins the minor version it was checked with.
+    """
     rr = rerun_module() if rr is None else rr
     try:
-        rec.spawn(default_blueprint=blueprint(rr))
+        from rerun._spawn import _spawn_viewer  # noqa: PLC0415 (optional: the view extra)
+
+        _spawn_viewer(port=port, extra_args=["--bind", "127.0.0.1"])
+        rec.connect_grpc(f"rerun+http://127.0.0.1:{port}/proxy", default_blueprint=blueprint(rr))
     except Exception as e:  # noqa: BLE001  (whatever the viewer's start raises: one line, no traceback)
         raise ConfigError(f"the native viewer could not be started ({type(e).__name__}: {e}); "
                           "write the recording with --save FILE.rrd instead".replace("\n", " ")) from None
