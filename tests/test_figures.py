@@ -341,3 +341,14 @@ def test_figure_format_reaches_the_runner_and_the_comparison(tmp_path, monkeypat
     with pytest.raises(SystemExit):
         main(["compare", "--quiet", "--figure-format", "png,pdf", "--out", str(tmp_path / "c")])
     assert seen == {"run": ("png", "svg"), "compare": ("png", "pdf")}
+
+
+def test_the_travel_table_names_the_thesis_row_whole():
+    log = circle_log()
+    one = figures.draw_normal_travel(log, 0.8, label=LABEL, thesis=THESIS_RESULTS["task1-parallel"])
+    (table,) = [t.get_text() for t in one.axes[0].texts]
+    assert table.splitlines()[1].split() == ["thesis", "15.60"], table  # one run: its row is the thesis's
+    labels = {"task2 basic impedance (Z3)": log, "task2 parallel (Z1)": log}
+    both = figures.draw_normal_travel(labels, 0.8, thesis={k: THESIS_RESULTS["task2-z3"] for k in labels})
+    (table,) = [t.get_text() for t in both.axes[0].texts]
+    assert all(any(r.startswith(k + " ") for r in table.splitlines()) for k in labels), table  # not cut to 16

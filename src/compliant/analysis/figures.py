@@ -341,8 +341,10 @@ def draw_normal_travel(logs, settle_s: float | None = None, title: str | None = 
         w = dy[tc >= (settle_s or 0.0) - 1e-9]
         note = f" (range p-p {np.ptp(w):.1f} mm, largest offset {np.abs(w).max():.1f} mm)" if w.size else ""
         ax.plot(tc, dy, label=f"{lab}{note}", linewidth=1.0)
-    rows = ["thesis y range p-p [mm]"] + [f"{lab[:16]:16s} {r['tip_y_range_mm']:6.2f}" for lab, r in th.items()
-                                          if r.get("tip_y_range_mm") is not None]
+    have = {("thesis" if len(runs) == 1 else lab): r["tip_y_range_mm"] for lab, r in th.items()
+            if r.get("tip_y_range_mm") is not None}  # one run: its row is the thesis's (the legend names the run)
+    w = max(map(len, have), default=0)
+    rows = ["thesis y range p-p [mm]"] + [f"{lab:{w}s} {r:6.2f}" for lab, r in have.items()]
     _table(ax, rows + ([_wrap(thesis_note)] if thesis_note and len(rows) > 1 else []))
     ax.set_ylabel("tip y - y at phase 3 start [mm]")
     return _finish(fig, [ax], settle_s, title, trip, _trip_in_phase3(runs, trip))
