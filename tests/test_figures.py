@@ -352,3 +352,16 @@ def test_the_travel_table_names_the_thesis_row_whole():
     both = figures.draw_normal_travel(labels, 0.8, thesis={k: THESIS_RESULTS["task2-z3"] for k in labels})
     (table,) = [t.get_text() for t in both.axes[0].texts]
     assert all(any(r.startswith(k + " ") for r in table.splitlines()) for k in labels), table  # not cut to 16
+
+
+def test_a_bad_figure_format_is_refused_before_a_run_writes_anything(tmp_path):
+    from compliant.tasks.compare import compare_all
+    from compliant.tasks.experiments import load_config
+    from compliant.tasks.runner import run_experiment
+
+    cfg = load_config("task1-parallel", overrides=["identification.enabled=false"])
+    with pytest.raises(ConfigError, match="figure format 'xyz' is invalid; valid: png, svg, pdf"):
+        run_experiment(cfg, tmp_path / "run", progress=False, figure_formats=("png", "xyz"))
+    with pytest.raises(ConfigError, match="figure format 'eps' is invalid"):
+        compare_all(tmp_path / "cmp", progress=False, names=("task1-parallel",), seeds=1, figure_formats="png,eps")
+    assert list(tmp_path.iterdir()) == []

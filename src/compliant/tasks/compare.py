@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..analysis.figures import parse_formats
 from ..analysis.log import LOG_DIRNAME
 from ..analysis.report import aggregate, write_report
 from ..analysis.view import log_view
@@ -133,6 +134,7 @@ def compare_all(out_dir, seed: int = 0, progress: bool = True, names=ALL, seeds:
     """
     out = Path(out_dir)
     seeds_run = seed_list(seed, seeds)
+    figure_formats = parse_formats(figure_formats)
     for name in names:
         if (out / name / "config.toml").is_file():
             raise ConfigError(f"{str(out / name)!r} holds a single run (a comparison written before --seeds); "

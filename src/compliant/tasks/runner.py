@@ -534,8 +534,13 @@ def run_experiment(cfg: dict, out_dir, progress: bool = True, plant=None, ft=Non
     `runtime.robot_link.default_key_path()`); `faults` are `--fault` specs (plant.faults),
     injected in either case (tasks.plant_rig). Bad options raise ConfigError
     before anything is written. `watch`: see `Experiment` (in process only); `figures=False`: no
-    figures (a sweep's or a tuning's many runs); `figure_formats`: ("png",) and a vector format ("svg", "pdf").
+    figures (a sweep's or a tuning's many runs); `figure_formats`: ("png",) and a vector format ("svg", "pdf"),
+    checked (`figures.parse_formats`) before anything is written.
     """
+    if figures:  # a format matplotlib cannot write would fail only once the run is over
+        from ..analysis.figures import parse_formats  # noqa: PLC0415 (heavy: matplotlib, only when a run is plotted)
+
+        figure_formats = parse_formats(figure_formats)
     rig = None
     if plant is not None or ft is not None or faults:
         rig = PlantRig(cfg, plant, ft, faults, key_file=key_file)
