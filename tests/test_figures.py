@@ -365,3 +365,18 @@ def test_a_bad_figure_format_is_refused_before_a_run_writes_anything(tmp_path):
     with pytest.raises(ConfigError, match="figure format 'eps' is invalid"):
         compare_all(tmp_path / "cmp", progress=False, names=("task1-parallel",), seeds=1, figure_formats="png,eps")
     assert list(tmp_path.iterdir()) == []
+
+
+def _inside(fig, artist):
+    box = artist.get_window_extent(fig.canvas.get_renderer())
+    return box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 + 0.5 and box.y1 <= fig.bbox.y1 + 0.5
+
+
+def test_the_bar_chart_title_fits_its_figure():
+    m = {"position_error_mm": {"mean": 0.3, "std": 0.2}, "force_error_n": {"mean": 1.0, "std": 0.5}}
+    title = "Task 2, parallel control with impedances Z1, Z2, Z3: mean absolute errors (means over 3 seeds)"
+    bars = figures.draw_error_bars({"parallel (Z1)": m, "basic impedance (Z3)": m}, title=title)
+    bars.canvas.draw()
+    assert _inside(bars, bars._suptitle), bars._suptitle.get_window_extent()
+    assert " ".join(bars._suptitle.get_text().split()) == title  # wrapped, not changed
+

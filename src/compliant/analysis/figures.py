@@ -426,8 +426,8 @@ def draw_error_bars(metrics: Mapping, thesis: Mapping | None = None, title: str 
         ax.grid(True, axis="y", alpha=0.3)
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", fontsize="small", ncol=3,
                frameon=False)
-    if title:
-        fig.suptitle(title, fontsize="medium")
+    if title:  # wrapped to the figure's width (~0.08 in a character): a narrow chart of two cases clipped it
+        fig.suptitle(_wrap(title, int(fig.get_size_inches()[0] / 0.08)), fontsize="medium")
     return fig
 
 
