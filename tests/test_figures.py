@@ -299,7 +299,7 @@ def test_a_scenario_s_position_error_is_not_called_a_radius_error():
     log = circle_log()
     figs = figures.draw_run(log, 0.8, info=figures.RunInfo(label="ur5-cylinder-line (seed 0)", scenario=True,
                                                             path_plane=None))
-    assert figs["position_error"].axes[0].get_ylabel() == "distance to the reference in the tangent plane [mm]"
+    assert figs["position_error"].axes[0].get_ylabel() == "distance to the reference\nin the tangent plane [mm]"
     assert figs["position_error"]._suptitle.get_text() == "ur5-cylinder-line (seed 0): position error on the path"
     assert figs["overview"].axes[1].get_ylabel() == "speed along y of W [mm/s]"
 
@@ -380,3 +380,9 @@ def test_the_bar_chart_title_fits_its_figure():
     assert _inside(bars, bars._suptitle), bars._suptitle.get_window_extent()
     assert " ".join(bars._suptitle.get_text().split()) == title  # wrapped, not changed
 
+
+def test_a_scenario_s_error_label_fits_its_figure():
+    log = circle_log()
+    fig = figures.draw_run(log, 0.8, info=info(log, scenario=True, path_plane=None))["position_error"]
+    fig.canvas.draw()
+    assert _inside(fig, fig.axes[0].yaxis.label), fig.axes[0].yaxis.label.get_window_extent()

@@ -713,7 +713,7 @@ def _run_figures(log, settle_s, trip, info: RunInfo):
             yield "plate_angle", fig
     if not np.any(log.phase == PHASE_CIRCLE):
         return
-    what = ("position error on the path", "distance to the reference in the tangent plane [mm]") if info.scenario \
+    what = ("position error on the path", "distance to the reference\nin the tangent plane [mm]") if info.scenario \
         else ("radius error on the circle", "radius error on the circle [mm]")
     yield "position_error", draw_position_error(log, settle_s, f"{lab}: {what[0]}", trip, label=lab, thesis=thesis,
                                                metrics=mets, thesis_note=note, ylabel=what[1])
