@@ -299,7 +299,7 @@ def test_a_scenario_s_position_error_is_not_called_a_radius_error():
     log = circle_log()
     figs = figures.draw_run(log, 0.8, info=figures.RunInfo(label="ur5-cylinder-line (seed 0)", scenario=True,
                                                             path_plane=None))
-    assert figs["position_error"].axes[0].get_ylabel() == "distance to the reference in the tangent plane [mm]"
+    assert figs["position_error"].axes[0].get_ylabel() == "distance to the reference\nin the tangent plane [mm]"
     assert figs["position_error"]._suptitle.get_text() == "ur5-cylinder-line (seed 0): position error on the path"
     assert figs["overview"].axes[1].get_ylabel() == "speed along y of W [mm/s]"
 
@@ -341,3 +341,48 @@ def test_figure_format_reaches_the_runner_and_the_comparison(tmp_path, monkeypat
     with pytest.raises(SystemExit):
         main(["compare", "--quiet", "--figure-format", "png,pdf", "--out", str(tmp_path / "c")])
     assert seen == {"run": ("png", "svg"), "compare": ("png", "pdf")}
+
+
+def test_the_travel_table_names_the_thesis_row_whole():
+    log = circle_log()
+    one = figures.draw_normal_travel(log, 0.8, label=LABEL, thesis=THESIS_RESULTS["task1-parallel"])
+    (table,) = [t.get_text() for t in one.axes[0].texts]
+    assert table.splitlines()[1].split() == ["thesis", "15.60"], table  # one run: its row is the thesis's
+    labels = {"task2 basic impedance (Z3)": log, "task2 parallel (Z1)": log}
+    both = figures.draw_normal_travel(labels, 0.8, thesis={k: THESIS_RESULTS["task2-z3"] for k in labels})
+    (table,) = [t.get_text() for t in both.axes[0].texts]
+    assert all(any(r.startswith(k + " ") for r in table.splitlines()) for k in labels), table  # not cut to 16
+
+
+def test_a_bad_figure_format_is_refused_before_a_run_writes_anything(tmp_path):
+    from compliant.tasks.compare import compare_all
+    from compliant.tasks.experiments import load_config
+    from compliant.tasks.runner import run_experiment
+
+    cfg = load_config("task1-parallel", overrides=["identification.enabled=false"])
+    with pytest.raises(ConfigError, match="figure format 'xyz' is invalid; valid: png, svg, pdf"):
+        run_experiment(cfg, tmp_path / "run", progress=False, figure_formats=("png", "xyz"))
+    with pytest.raises(ConfigError, match="figure format 'eps' is invalid"):
+        compare_all(tmp_path / "cmp", progress=False, names=("task1-parallel",), seeds=1, figure_formats="png,eps")
+    assert list(tmp_path.iterdir()) == []
+
+
+def _inside(fig, artist):
+    box = artist.get_window_extent(fig.canvas.get_renderer())
+    return box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 + 0.5 and box.y1 <= fig.bbox.y1 + 0.5
+
+
+def test_the_bar_chart_title_fits_its_figure():
+    m = {"position_error_mm": {"mean": 0.3, "std": 0.2}, "force_error_n": {"mean": 1.0, "std": 0.5}}
+    title = "Task 2, parallel control with impedances Z1, Z2, Z3: mean absolute errors (means over 3 seeds)"
+    bars = figures.draw_error_bars({"parallel (Z1)": m, "basic impedance (Z3)": m}, title=title)
+    bars.canvas.draw()
+    assert _inside(bars, bars._suptitle), bars._suptitle.get_window_extent()
+    assert " ".join(bars._suptitle.get_text().split()) == title  # wrapped, not changed
+
+
+def test_a_scenario_s_error_label_fits_its_figure():
+    log = circle_log()
+    fig = figures.draw_run(log, 0.8, info=info(log, scenario=True, path_plane=None))["position_error"]
+    fig.canvas.draw()
+    assert _inside(fig, fig.axes[0].yaxis.label), fig.axes[0].yaxis.label.get_window_extent()
