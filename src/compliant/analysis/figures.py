@@ -186,7 +186,6 @@ def _finish(fig, axes, settle_s, title, trip=None, t_trip_axis=None, xlabel=T3_L
 
 def _legend(fig, axes, ncol=None) -> int:
     """One legend for the figure, below its axes (it hides no data); returns its number of rows."""
-    """One legend for the figure, below its axes (it hides no data; a fixed place costs nothing to find)."""
     handles, labels = {}, []
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels()):
