@@ -140,8 +140,8 @@ def test_streamed_recording_is_the_same_cell_as_it_ran(run_dir, replay):
     ents = _read(f)
     t = ents["/world/cell/r1/plunger"]["times"]
     assert t[0] == pytest.approx(0.0, abs=1e-9)  # from the first logged row
-    assert t[-1] == pytest.approx(replay.t[-1], abs=0.1)  # to the end (every 25th row of 250 Hz)
-    assert np.allclose(np.diff(t), 25 * 0.004, atol=1e-6)
+    assert t[-1] == pytest.approx(replay.t[-1], abs=0.2)  # to the end (every 50th row of 250 Hz)
+    assert np.allclose(np.diff(t), 50 * 0.004, atol=1e-6)
     _pose_check(replay, ents, t, "r1/plunger")  # live pose (last_row + apply_row) = replay of the log
     _pose_check(replay, ents, t, "r2/link6")
 
@@ -344,7 +344,7 @@ def test_the_viewer_is_started_on_loopback_and_one_that_cannot_start_is_one_line
 
 
 def test_a_stream_that_fails_mid_run_does_not_stop_the_run(tmp_path, monkeypatch, capsys):
-    """The stream is a spectator: a failure in it (here the 5th frame's buffering) ends the stream with
+    """The stream is a spectator: a failure in it (here the 5th frame's buffering, at t = 4 x 50 cycles) ends the stream with
     one line, and the run finishes as without --view (completed, metrics and figures written)."""
     monkeypatch.setattr(view_command, "has_display", lambda: False)
     add, calls = recording.Recorder.add, []
@@ -360,7 +360,7 @@ def test_a_stream_that_fails_mid_run_does_not_stop_the_run(tmp_path, monkeypatch
     assert cli.main(["run", "task1-parallel", *SHORT, "--out", str(out), "--view", "--quiet"]) == 0
     assert len(calls) == 5  # nothing more was tried after the failure
     said = capsys.readouterr().out
-    assert "the stream stopped at t = 0.400 s (RuntimeError: the stream broke mid-run)" in said
+    assert "the stream stopped at t = 0.800 s (RuntimeError: the stream broke mid-run)" in said
     import json
     assert json.loads((out / "metrics.json").read_text())["completed"]
     assert (out / "overview.png").is_file()

@@ -1,15 +1,16 @@
 """`compliant run ... --view`: the run streamed to Rerun while it goes (the runner's `watch` hook).
 
 `LiveView(cfg, sink)` is called with every logged row (`tasks.runner.Experiment`'s `watch`); every
-`every`-th row (default: the control rate over `LIVE_FPS`, every 25th cycle at 250 Hz) it takes the
+`every`-th row (default: the control rate over `LIVE_FPS`, every 50th cycle at 250 Hz) it takes the
 row just logged (`LogWriter.last_row`), poses its own copy of the run's cell with it
 (`scene.Replay.apply_row`: a cell built from the same configuration and seed before the run, its own
 `MjData`, so it never touches the plant's while the period's physics runs beside it) and buffers a
 frame (`recording.Recorder`). Frames are sent every `FLUSH_S` of wall time (one Rerun call per
 entity: a call costs about a millisecond however many frames it holds), and at `close`. The rate is
 lower than a replay's (`DEFAULT_FPS`): posing a frame costs about 0.5 ms of Python on a loaded
-2-core host, so 10 frames a second of the run (and a send every 2 s) keep the stream under 10 % of
-a run that takes 1-2 ms a period there (`bench.viewer`). The sink is the
+2-core host, and Rerun's own threads take about as much again: 5 frames a second of the run (and a
+send every 2 s) keep the stream under 10 % of the run (`bench.viewer` on a quiet host: 1.06x at 5,
+1.14x at 10). The sink is the
 native viewer (spawned) or an .rrd file; what is written is the same recording `compliant view`
 writes of a finished run (entities: `recording`). `bench.viewer` measures what it costs a run.
 """
@@ -26,7 +27,7 @@ from .scene import Replay
 __all__ = ["LiveView", "FLUSH_S", "LIVE_FPS"]
 
 FLUSH_S = 2.0   # wall seconds between sends
-LIVE_FPS = 10.0  # frames per second of simulated time while a run streams
+LIVE_FPS = 5.0  # frames per second of simulated time while a run streams
 
 
 class LiveView:
